@@ -1,0 +1,1 @@
+"""autoberth: dock a boat by itself."""

@@ -1,0 +1,430 @@
+"""Load and validate scenario files (see docs/scenario-format.md) into frozen dataclasses.
+
+All angles are stored in radians; files give degrees. Polygons are stored counter-clockwise
+without a closing vertex. One extension to the format: an entry of ``harbor.obstacles`` may be a
+table ``{ name = "east-pier", vertices = [[x, y], ...] }`` instead of a plain vertex list; the
+name goes to ``Harbor.obstacle_names`` (None for plain entries) and into messages.
+"""
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import geometry
+
+Polygon = tuple[tuple[float, float], ...]
+
+
+class ScenarioError(ValueError):
+    """A scenario file is unusable. The message names the file, the key and the problem."""
+
+
+@dataclass(frozen=True)
+class Vessel:
+    length: float = 12.5  # m, Cranchi Endurance 41 class
+    beam: float = 3.9  # m
+    surge: tuple[float, float] = (-1.0, 2.5)  # m/s, min/max u
+    sway: tuple[float, float] = (-0.5, 0.5)  # m/s, min/max v
+    yaw_rate: float = 0.25  # rad/s, symmetric bound on r
+    cruise_speed: float = 1.5  # m/s, reference surge while transiting
+
+    @property
+    def nu_min(self) -> np.ndarray:
+        return np.array([self.surge[0], self.sway[0], -self.yaw_rate])
+
+    @property
+    def nu_max(self) -> np.ndarray:
+        return np.array([self.surge[1], self.sway[1], self.yaw_rate])
+
+
+@dataclass(frozen=True)
+class Harbor:
+    boundary: Polygon  # counter-clockwise, navigable water
+    obstacles: tuple[Polygon, ...]  # each counter-clockwise
+    safety_margin: float = 0.5  # m beyond the hull
+    obstacle_names: tuple[str | None, ...] = ()  # optional names, same length as obstacles
+
+
+@dataclass(frozen=True)
+class Goal:
+    pose: tuple[float, float, float]  # x, y (m), psi (rad)
+    position_tolerance: float = 0.25  # m
+    heading_tolerance: float = float(np.deg2rad(3.0))  # rad
+    time_limit: float = 600.0  # s of simulated time
+
+
+@dataclass(frozen=True)
+class Traffic:
+    center: tuple[float, float]  # m at t = 0
+    velocity: tuple[float, float]  # m/s, world frame
+    semi_axes: tuple[float, float]  # m, (along, across) its heading, a >= b not required
+    heading: float  # rad, major-axis direction
+
+    def center_at(self, t: float) -> np.ndarray:
+        return np.asarray(self.center) + t * np.asarray(self.velocity)
+
+
+@dataclass(frozen=True)
+class Environment:
+    current: tuple[float, float] = (0.0, 0.0)  # m/s, world frame
+    wind: tuple[float, float] = (0.0, 0.0)  # speed m/s, direction FROM in rad (compass)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    harbor: Harbor
+    start: tuple[float, float, float]  # x, y (m), psi (rad)
+    goal: Goal
+    vessel: Vessel = field(default_factory=Vessel)
+    traffic: tuple[Traffic, ...] = ()
+    environment: Environment | None = None
+    description: str = ""
+    source: str = "<memory>"
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file.
+
+    Raises
+    ------
+    ScenarioError
+        One line ``"<path>: <key>: <problem>"``, e.g. ``"scenarios/nope.toml: file not found"``.
+    """
+    source = str(path)
+    try:
+        raw = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise ScenarioError(f"{source}: file not found") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{source}: is a directory, not a scenario file") from None
+    except OSError as e:
+        raise ScenarioError(f"{source}: cannot read: {e.strerror or e}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ScenarioError(f"{source}: not UTF-8 text (byte {e.start})") from None
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{source}: invalid TOML: {_one_line(str(e))}") from None
+    return parse_scenario(doc, source)
+
+
+def parse_scenario(doc: dict, source: str = "<memory>") -> Scenario:
+    """Validate an already-parsed TOML document (see docs/scenario-format.md).
+
+    Raises
+    ------
+    ScenarioError
+        One line ``"<source>: <key>: <problem>"``.
+    """
+    c = _Checker(source)
+    if not isinstance(doc, dict):
+        raise ScenarioError(f"{source}: expected a TOML table at the top level")
+    c.keys(doc, "", _TOP_KEYS)
+    name = c.string(doc, "name", "name")
+    if not name.strip():
+        c.fail("name", "must not be empty")
+    description = c.string(doc, "description", "description", default="")
+
+    vessel = _parse_vessel(c, c.table(doc, "vessel", "vessel", default={}))
+    harbor = _parse_harbor(c, c.table(doc, "harbor", "harbor"))
+
+    start_doc = c.table(doc, "start", "start")
+    c.keys(start_doc, "start", ("pose",))
+    start = c.pose(start_doc, "pose", "start.pose")
+
+    goal_doc = c.table(doc, "goal", "goal")
+    c.keys(goal_doc, "goal", _GOAL_KEYS)
+    goal = Goal(
+        pose=c.pose(goal_doc, "pose", "goal.pose"),
+        position_tolerance=c.number(
+            goal_doc, "position_tolerance", "goal.position_tolerance", default=0.25, positive=True
+        ),
+        heading_tolerance=float(
+            np.deg2rad(
+                c.number(goal_doc, "heading_tolerance", "goal.heading_tolerance", default=3.0,
+                         positive=True)
+            )
+        ),
+        time_limit=c.number(goal_doc, "time_limit", "goal.time_limit", default=600.0,
+                            positive=True),
+    )
+    if goal.heading_tolerance >= np.pi:
+        c.fail("goal.heading_tolerance", "must be below 180 degrees")
+
+    traffic = tuple(
+        _parse_traffic(c, t, f"traffic[{i}]")
+        for i, t in enumerate(c.array_of_tables(doc, "traffic", "traffic"))
+    )
+    env_doc = c.table(doc, "environment", "environment", default=None)
+    environment = None if env_doc is None else _parse_environment(c, env_doc)
+
+    for key, pose in (("start.pose", start), ("goal.pose", goal.pose)):
+        _check_pose_clear(c, key, pose, vessel, harbor)
+
+    return Scenario(
+        name=name,
+        harbor=harbor,
+        start=start,
+        goal=goal,
+        vessel=vessel,
+        traffic=traffic,
+        environment=environment,
+        description=description,
+        source=source,
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Sections
+
+_TOP_KEYS = ("name", "description", "vessel", "harbor", "start", "goal", "traffic",
+             "environment")
+_VESSEL_KEYS = ("length", "beam", "surge", "sway", "yaw_rate", "cruise_speed")
+_HARBOR_KEYS = ("boundary", "obstacles", "safety_margin")
+_GOAL_KEYS = ("pose", "position_tolerance", "heading_tolerance", "time_limit")
+_TRAFFIC_KEYS = ("center", "velocity", "semi_axes", "heading")
+_ENVIRONMENT_KEYS = ("current", "wind")
+_OBSTACLE_KEYS = ("name", "vertices")
+_OBSTACLE_SUPPORT = "this release supports convex obstacles with 3 or 4 vertices"
+
+
+def _parse_vessel(c: _Checker, d: dict) -> Vessel:
+    c.keys(d, "vessel", _VESSEL_KEYS)
+    dv = Vessel()
+    surge = c.numbers(d, "surge", "vessel.surge", 2, default=dv.surge)
+    sway = c.numbers(d, "sway", "vessel.sway", 2, default=dv.sway)
+    for key, (lo, hi) in (("vessel.surge", surge), ("vessel.sway", sway)):
+        if not lo < hi:
+            c.fail(key, f"min {lo:g} must be below max {hi:g}")
+    cruise = c.number(d, "cruise_speed", "vessel.cruise_speed", default=dv.cruise_speed,
+                      positive=True)
+    if cruise > surge[1]:
+        c.fail("vessel.cruise_speed", f"{cruise:g} m/s exceeds the maximum surge {surge[1]:g} m/s")
+    return Vessel(
+        length=c.number(d, "length", "vessel.length", default=dv.length, positive=True),
+        beam=c.number(d, "beam", "vessel.beam", default=dv.beam, positive=True),
+        surge=surge,
+        sway=sway,
+        yaw_rate=c.number(d, "yaw_rate", "vessel.yaw_rate", default=dv.yaw_rate, positive=True),
+        cruise_speed=cruise,
+    )
+
+
+def _parse_harbor(c: _Checker, d: dict) -> Harbor:
+    c.keys(d, "harbor", _HARBOR_KEYS)
+    boundary = c.polygon(d, "boundary", "harbor.boundary")
+    if not geometry.is_convex(boundary):
+        c.fail("harbor.boundary",
+               f"{_why_not_convex(boundary)}; this release supports a convex boundary")
+    obstacles: list[Polygon] = []
+    names: list[str | None] = []
+    # Extension: an obstacle is either a plain vertex list [[x, y], ...] or a table
+    # { name = "east-pier", vertices = [[x, y], ...] }; the name shows up in messages and plots.
+    for i, item in enumerate(c.array(d, "obstacles", "harbor.obstacles", default=[])):
+        key = f"harbor.obstacles[{i}]"
+        if isinstance(item, dict):
+            c.keys(item, key, _OBSTACLE_KEYS)
+            obs_name = c.string(item, "name", f"{key}.name", default=None)
+            key_v = f"{key}.vertices"
+            if "vertices" not in item:
+                c.fail(key_v, "missing required key")
+            poly = c.polygon_value(item["vertices"], key_v)
+        else:
+            obs_name = None
+            key_v = key
+            poly = c.polygon_value(item, key)
+        label = key if obs_name is None else f"{key} ({obs_name!r})"
+        if len(poly) not in (3, 4):
+            c.fail(label, f"{len(poly)} vertices; {_OBSTACLE_SUPPORT}")
+        if not geometry.is_convex(poly):
+            c.fail(label, f"{_why_not_convex(poly)}; {_OBSTACLE_SUPPORT}")
+        obstacles.append(poly)
+        names.append(obs_name)
+    margin = c.number(d, "safety_margin", "harbor.safety_margin", default=0.5)
+    if margin < 0:
+        c.fail("harbor.safety_margin", f"must be >= 0, got {margin:g}")
+    return Harbor(
+        boundary=boundary,
+        obstacles=tuple(obstacles),
+        safety_margin=margin,
+        obstacle_names=tuple(names),
+    )
+
+
+def _why_not_convex(poly: Polygon) -> str:
+    v = np.asarray(poly)
+    for i in range(len(v)):
+        prev, nxt = v[i - 1], v[(i + 1) % len(v)]
+        turn = (v[i, 0] - prev[0]) * (nxt[1] - prev[1]) - (v[i, 1] - prev[1]) * (nxt[0] - prev[0])
+        if abs(turn) <= 1e-12 * max(1.0, float(np.abs(v).max())) ** 2:
+            return f"not convex (vertex {i} is on a straight line with its neighbours)"
+    return "not convex"
+
+
+def _parse_traffic(c: _Checker, d, key: str) -> Traffic:
+    if not isinstance(d, dict):
+        c.fail(key, f"expected a table, got {_type_name(d)}")
+    c.keys(d, key, _TRAFFIC_KEYS)
+    axes = c.numbers(d, "semi_axes", f"{key}.semi_axes", 2)
+    if min(axes) <= 0:
+        c.fail(f"{key}.semi_axes", f"must be positive, got [{axes[0]:g}, {axes[1]:g}]")
+    return Traffic(
+        center=c.numbers(d, "center", f"{key}.center", 2),
+        velocity=c.numbers(d, "velocity", f"{key}.velocity", 2, default=(0.0, 0.0)),
+        semi_axes=axes,
+        heading=float(np.deg2rad(c.number(d, "heading", f"{key}.heading", default=0.0))),
+    )
+
+
+def _parse_environment(c: _Checker, d: dict) -> Environment:
+    c.keys(d, "environment", _ENVIRONMENT_KEYS)
+    speed, direction = c.numbers(d, "wind", "environment.wind", 2, default=(0.0, 0.0))
+    if speed < 0:
+        c.fail("environment.wind", f"speed must be >= 0, got {speed:g}")
+    return Environment(
+        current=c.numbers(d, "current", "environment.current", 2, default=(0.0, 0.0)),
+        wind=(speed, float(np.deg2rad(direction))),
+    )
+
+
+def _check_pose_clear(c: _Checker, key: str, pose, vessel: Vessel, harbor: Harbor) -> None:
+    hull = geometry.hull_polygon(pose, vessel.length, vessel.beam)
+    inside = geometry.boundary_clearance(hull, harbor.boundary)
+    if inside < 0:
+        c.fail(key, f"hull sticks {-inside:.2f} m out of the harbor boundary")
+    gaps = geometry.obstacle_clearances(hull, harbor)
+    for i, gap in enumerate(gaps):
+        if gap < harbor.safety_margin:
+            what = f"obstacle {i}"
+            if harbor.obstacle_names and harbor.obstacle_names[i] is not None:
+                what += f" ({harbor.obstacle_names[i]!r})"
+            state = (f"overlaps {what} by {-gap:.2f} m" if gap < 0
+                     else f"is {gap:.2f} m from {what}")
+            c.fail(key, f"hull {state} (needs >= {harbor.safety_margin:.2f} m safety margin)")
+
+
+# ---------------------------------------------------------------------------------------------
+# Checking helpers: every failure is one ScenarioError line "<source>: <key>: <problem>".
+
+_MISSING = object()
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def _type_name(value) -> str:
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, (int, float)):
+        return "a number"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, list):
+        return "an array"
+    return f"a {type(value).__name__}"
+
+
+class _Checker:
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, key: str, problem: str):
+        raise ScenarioError(_one_line(f"{self.source}: {key}: {problem}"))
+
+    def keys(self, d: dict, where: str, allowed: tuple[str, ...]) -> None:
+        for k in d:
+            if k not in allowed:
+                hint = difflib.get_close_matches(k, allowed, n=1)
+                tip = f" (did you mean {hint[0]!r}?)" if hint else (
+                    f" (expected one of: {', '.join(allowed)})")
+                self.fail(f"{where}.{k}" if where else k, f"unknown key {k!r}{tip}")
+
+    def get(self, d: dict, name: str, key: str, default):
+        if name in d:
+            return d[name]
+        if default is _MISSING:
+            self.fail(key, "missing required key")
+        return default
+
+    def table(self, d: dict, name: str, key: str, default=_MISSING):
+        v = self.get(d, name, key, default)
+        if v is not default and not isinstance(v, dict):
+            self.fail(key, f"expected a table, got {_type_name(v)}")
+        return v
+
+    def array(self, d: dict, name: str, key: str, default=_MISSING):
+        v = self.get(d, name, key, default)
+        if not isinstance(v, list):
+            self.fail(key, f"expected an array, got {_type_name(v)}")
+        return v
+
+    def array_of_tables(self, d: dict, name: str, key: str) -> list:
+        v = self.array(d, name, key, default=[])
+        for i, t in enumerate(v):
+            if not isinstance(t, dict):
+                self.fail(f"{key}[{i}]", f"expected a table, got {_type_name(t)}")
+        return v
+
+    def string(self, d: dict, name: str, key: str, default=_MISSING):
+        v = self.get(d, name, key, default)
+        if v is not default and not isinstance(v, str):
+            self.fail(key, f"expected a string, got {_type_name(v)}")
+        return v
+
+    def number_value(self, v, key: str) -> float:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            self.fail(key, f"expected a number, got {_type_name(v)}")
+        x = float(v)
+        if not math.isfinite(x):
+            self.fail(key, f"must be a finite number, got {x}")
+        return x
+
+    def number(self, d: dict, name: str, key: str, default=_MISSING, positive=False) -> float:
+        v = self.get(d, name, key, default)
+        x = self.number_value(v, key)
+        if positive and x <= 0:
+            self.fail(key, f"must be > 0, got {x:g}")
+        return x
+
+    def numbers_value(self, v, key: str, n: int) -> tuple[float, ...]:
+        if not isinstance(v, list):
+            self.fail(key, f"expected an array of {n} numbers, got {_type_name(v)}")
+        if len(v) != n:
+            self.fail(key, f"expected {n} numbers, got {len(v)}")
+        return tuple(self.number_value(x, f"{key}[{i}]") for i, x in enumerate(v))
+
+    def numbers(self, d: dict, name: str, key: str, n: int, default=_MISSING):
+        v = self.get(d, name, key, default)
+        if v is default:
+            return tuple(float(x) for x in default)
+        return self.numbers_value(v, key, n)
+
+    def pose(self, d: dict, name: str, key: str) -> tuple[float, float, float]:
+        x, y, heading = self.numbers(d, name, key, 3)
+        return (x, y, float(np.deg2rad(heading)))
+
+    def polygon_value(self, v, key: str) -> Polygon:
+        if not isinstance(v, list):
+            self.fail(key, f"expected an array of [x, y] vertices, got {_type_name(v)}")
+        pts = [self.numbers_value(p, f"{key}[{i}]", 2) for i, p in enumerate(v)]
+        problem = geometry.check_simple_polygon(np.array(pts, dtype=float).reshape(-1, 2))
+        if problem is not None:
+            self.fail(key, problem)
+        arr = np.array(pts, dtype=float)
+        if np.array_equal(arr[0], arr[-1]):
+            arr = arr[:-1]  # an explicit closing vertex, as GIS files write it
+        return tuple((float(x), float(y)) for x, y in geometry.orient_ccw(arr))
+
+    def polygon(self, d: dict, name: str, key: str) -> Polygon:
+        return self.polygon_value(self.get(d, name, key, _MISSING), key)
