@@ -1,0 +1,200 @@
+"""A run -> the metrics contract (docs/scenario-format.md, ``metrics.json``).
+
+Every value returned here is plain, JSON-serialisable Python: no numpy scalars, and no NaN or
+infinity (a quantity that does not exist for a run is ``None``).
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import numpy as np
+
+from . import geometry
+from .scenario import Scenario, Traffic
+from .sim import RunResult
+
+__all__ = [
+    "CONTRACT_KEYS",
+    "clearance_series",
+    "compute_metrics",
+    "final_errors",
+    "traffic_ellipse",
+    "trajectory_rows",
+    "wrap_angle",
+]
+
+# Keys the contract requires, in the order they are written.
+CONTRACT_KEYS = (
+    "scenario",
+    "solver",
+    "plant",
+    "docked",
+    "collision",
+    "final_position_error_m",
+    "final_heading_error_deg",
+    "time_to_dock_s",
+    "min_clearance_m",
+    "path_length_m",
+    "solve_ms",
+    "solver_failures",
+    "steps",
+)
+
+
+def wrap_angle(a):
+    """Wrap an angle (rad, scalar or array) to [-pi, pi)."""
+    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def _num(x) -> float | None:
+    """A finite Python float, or None for NaN/inf/None."""
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def trajectory_rows(run: RunResult) -> Iterator[tuple[float, ...]]:
+    """Rows ``(t, x, y, psi, u, v, r)`` of ``trajectory.csv``, as Python floats."""
+    t = np.asarray(run.t, dtype=float)
+    eta = np.asarray(run.eta, dtype=float).reshape(len(t), 3)
+    nu = np.asarray(run.nu, dtype=float).reshape(len(t), 3)
+    for k in range(len(t)):
+        yield (float(t[k]), *map(float, eta[k]), *map(float, nu[k]))
+
+
+def traffic_ellipse(vessel: Traffic, t: float, n: int = 72):
+    """The polygonal ellipse of a traffic vessel at time ``t``."""
+    return geometry.ellipse_polygon(vessel.center_at(t), vessel.semi_axes, vessel.heading, n=n)
+
+
+def _hull(scenario: Scenario, pose):
+    return geometry.hull_polygon(pose, scenario.vessel.length, scenario.vessel.beam)
+
+
+def clearance_series(run: RunResult) -> tuple[np.ndarray, np.ndarray]:
+    """Clearance of the real hull at every row.
+
+    Returns
+    -------
+    total : (K,) array
+        ``geometry.clearance`` to the harbor (obstacles and boundary) and every traffic
+        ellipse at that row's time; <= 0 means contact.
+    per_vessel : (K, n_traffic) array
+        Hull to each traffic vessel's ellipse alone (``geometry.signed_distance``: minus the
+        penetration depth when overlapping).
+    """
+    sc = run.scenario
+    t = np.asarray(run.t, dtype=float)
+    eta = np.asarray(run.eta, dtype=float).reshape(len(t), 3)
+    total = np.empty(len(t))
+    per_vessel = np.empty((len(t), len(sc.traffic)))
+    for k in range(len(t)):
+        hull = _hull(sc, eta[k])
+        ellipses = [traffic_ellipse(v, t[k]) for v in sc.traffic]
+        total[k] = geometry.clearance(hull, sc.harbor, ellipses)
+        for j, e in enumerate(ellipses):
+            per_vessel[k, j] = geometry.signed_distance(hull, e)
+    return total, per_vessel
+
+
+def final_errors(run: RunResult) -> tuple[float | None, float | None]:
+    """Final position error (m) and absolute, wrap-safe heading error (deg) to the goal pose."""
+    if len(run.t) == 0:
+        return None, None
+    last = np.asarray(run.eta, dtype=float).reshape(-1, 3)[-1]
+    goal = run.scenario.goal.pose
+    pos = math.hypot(last[0] - goal[0], last[1] - goal[1])
+    head = abs(math.degrees(float(wrap_angle(last[2] - goal[2]))))
+    return _num(pos), _num(head)
+
+
+def _polyline_length(xy) -> float:
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    if len(xy) < 2:
+        return 0.0
+    return float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
+
+
+def _solve_stats(solve_ms) -> dict:
+    s = np.asarray(solve_ms, dtype=float).ravel()
+    s = s[np.isfinite(s)]
+    if s.size == 0:
+        return {"median": None, "p95": None, "max": None}
+    return {
+        "median": _num(np.median(s)),
+        "p95": _num(np.percentile(s, 95)),
+        "max": _num(np.max(s)),
+    }
+
+
+def _max_abs_accel(t: np.ndarray, nu: np.ndarray) -> list[float | None]:
+    # The last row of nu is a conventional zero (nothing is applied after the run ends), so it
+    # is left out: it would otherwise show up as a spurious stop to zero in one step.
+    applied = nu[:-1]
+    ta = t[: len(applied)]
+    if len(applied) < 2:
+        return [0.0, 0.0, 0.0]
+    dt = np.diff(ta)
+    ok = dt > 0
+    if not np.any(ok):
+        return [None, None, None]
+    acc = np.diff(applied, axis=0)[ok] / dt[ok, None]
+    return [_num(a) for a in np.max(np.abs(acc), axis=0)]
+
+
+def compute_metrics(run: RunResult, clearances: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
+    """The ``metrics.json`` dictionary of one run.
+
+    Parameters
+    ----------
+    run : RunResult
+    clearances : optional
+        The result of :func:`clearance_series`, if the caller already has it.
+
+    Returns
+    -------
+    dict
+        The contract keys first (docs/scenario-format.md), then ``reason``, ``fallbacks``,
+        ``planned_path_length_m``, ``min_clearance_per_vessel_m``, ``max_abs_nu`` and
+        ``max_abs_accel``.
+    """
+    sc = run.scenario
+    t = np.asarray(run.t, dtype=float)
+    eta = np.asarray(run.eta, dtype=float).reshape(len(t), 3)
+    nu = np.asarray(run.nu, dtype=float).reshape(len(t), 3)
+    total, per_vessel = clearances if clearances is not None else clearance_series(run)
+
+    min_clear = _num(np.min(total)) if total.size else None
+    pos_err, head_err = final_errors(run)
+    docked = bool(run.docked)
+
+    m = {
+        "scenario": str(sc.name),
+        "solver": str(run.solver),
+        "plant": str(run.plant),
+        "docked": docked,
+        "collision": bool(min_clear is not None and min_clear <= 0.0),
+        "final_position_error_m": pos_err,
+        "final_heading_error_deg": head_err,
+        # The run stops at the first row within tolerance, so that row is the last one.
+        "time_to_dock_s": _num(t[-1]) if docked and len(t) else None,
+        "min_clearance_m": min_clear,
+        "path_length_m": _polyline_length(eta[:, :2]),
+        "solve_ms": _solve_stats(run.solve_ms),
+        "solver_failures": int(run.solver_failures),
+        "steps": int(len(run.solve_ms)),
+        "reason": str(run.reason),
+        "fallbacks": {str(k): int(v) for k, v in dict(run.fallbacks).items()},
+        "planned_path_length_m": _polyline_length(run.path),
+        "min_clearance_per_vessel_m": [
+            _num(np.min(per_vessel[:, j])) if len(per_vessel) else None
+            for j in range(per_vessel.shape[1])
+        ],
+        "max_abs_nu": (
+            [_num(a) for a in np.max(np.abs(nu), axis=0)] if len(nu) else [None, None, None]
+        ),
+        "max_abs_accel": _max_abs_accel(t, nu),
+    }
+    return m

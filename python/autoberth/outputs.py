@@ -1,0 +1,49 @@
+"""Write a run's outputs (docs/scenario-format.md, "Run outputs"): trajectory.csv,
+metrics.json, run.png and, on request, run.gif."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from .metrics import clearance_series, compute_metrics, trajectory_rows
+from .plot import animate_run, plot_run
+from .sim import RunResult
+
+__all__ = ["TRAJECTORY_HEADER", "write_outputs", "write_trajectory"]
+
+TRAJECTORY_HEADER = ("t", "x", "y", "psi", "u", "v", "r")
+
+
+def write_trajectory(run: RunResult, path) -> None:
+    """Write ``trajectory.csv``: one row per control step, psi in radians."""
+    with open(path, "w", encoding="utf-8", newline="\n") as f:
+        f.write(",".join(TRAJECTORY_HEADER) + "\n")
+        for row in trajectory_rows(run):
+            f.write(",".join(f"{x:.6f}" for x in row) + "\n")
+
+
+def write_outputs(run: RunResult, out_dir, animate: bool = False) -> dict:
+    """Write DIR/trajectory.csv, DIR/metrics.json, DIR/run.png and, with ``animate``, DIR/run.gif.
+
+    Creates ``out_dir`` if needed and returns the metrics dictionary.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+
+    clear = clearance_series(run)
+    metrics = compute_metrics(run, clearances=clear)
+
+    write_trajectory(run, out / "trajectory.csv")
+    # allow_nan=False: the contract has no NaN; a bug that produces one must fail loudly here.
+    (out / "metrics.json").write_text(
+        json.dumps(metrics, indent=2, allow_nan=False) + "\n", encoding="utf-8"
+    )
+
+    fig = plot_run(run, metrics=metrics, clearances=clear)
+    try:
+        fig.savefig(out / "run.png", dpi=110)
+    finally:
+        fig.clear()  # not a pyplot figure; clearing releases its artists promptly
+    if animate:
+        animate_run(run, out / "run.gif")
+    return metrics

@@ -1,0 +1,299 @@
+"""A run -> figures and animations.
+
+Nothing here draws as a side effect: :func:`plot_map` draws on the ``ax`` it is given,
+:func:`plot_run` returns a new :class:`matplotlib.figure.Figure` that is not registered with
+pyplot (so it never leaks into ``plt`` state and needs no ``plt.close``), and
+:func:`animate_run` writes a GIF through :class:`matplotlib.animation.PillowWriter`.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.animation import PillowWriter
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon as PolygonPatch
+
+from . import geometry
+from .metrics import clearance_series, compute_metrics, traffic_ellipse
+from .scenario import Scenario
+from .sim import RunResult
+
+__all__ = ["animate_run", "plot_map", "plot_run"]
+
+HULL_EVERY_S = 5.0  # s between hull outlines drawn along the track
+TRAFFIC_SNAPSHOTS = 5  # ellipses drawn per traffic vessel in the static figure
+OK_STATUS = {"converged", "solved", "success", "ok"}  # solver statuses not flagged as failures
+
+_WATER = "#eef5fb"
+_LAND = "#9a9a9a"
+_TRAFFIC = "#d95f02"
+_TRACK = "#1f5fa8"
+_PATH = "#2ca02c"
+
+
+def _xy(poly) -> np.ndarray:
+    """(n, 2) vertices of a shapely polygon exterior or an array-like of vertices."""
+    if hasattr(poly, "exterior"):
+        return np.asarray(poly.exterior.coords)[:-1]
+    return np.asarray(poly, dtype=float).reshape(-1, 2)
+
+
+def _closed(xy: np.ndarray) -> np.ndarray:
+    return np.vstack([xy, xy[:1]]) if len(xy) else xy
+
+
+def _hull_xy(scenario: Scenario, pose) -> np.ndarray:
+    v = scenario.vessel
+    return _xy(geometry.hull_polygon(pose, v.length, v.beam))
+
+
+def _new_figure(figsize, layout="constrained") -> Figure:
+    fig = Figure(figsize=figsize, layout=layout)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def plot_map(ax, scenario: Scenario, padded_obstacles=None, padded_boundary=None):
+    """Draw the harbor, its padded shapes and the start and goal hulls on ``ax``.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    scenario : Scenario
+    padded_obstacles : sequence of (n, 2) arrays or shapely polygons, optional
+        Drawn as dashed outlines.
+    padded_boundary : (n, 2) array or shapely polygon, optional
+        Drawn as a dashed outline.
+
+    Returns
+    -------
+    ax
+    """
+    h = scenario.harbor
+    boundary = _closed(_xy(h.boundary))
+    ax.fill(boundary[:, 0], boundary[:, 1], color=_WATER, zorder=0)
+    ax.plot(boundary[:, 0], boundary[:, 1], color="k", lw=2.0, zorder=2, label="boundary")
+    for i, obs in enumerate(h.obstacles):
+        xy = _xy(obs)
+        ax.fill(xy[:, 0], xy[:, 1], color=_LAND, ec="#555555", lw=0.8, zorder=1,
+                label="obstacle" if i == 0 else None)
+    dashed = dict(color="#555555", lw=0.8, ls="--", zorder=1.5)
+    for i, pad in enumerate(padded_obstacles or ()):
+        xy = _closed(_xy(pad))
+        if len(xy):
+            ax.plot(xy[:, 0], xy[:, 1], **dashed, label="padded" if i == 0 else None)
+    if padded_boundary is not None:
+        xy = _closed(_xy(padded_boundary))
+        if len(xy):
+            ax.plot(xy[:, 0], xy[:, 1], **dashed,
+                    label=None if padded_obstacles else "padded")
+
+    for pose, color, name in ((scenario.start, "#1f77b4", "start"),
+                              (scenario.goal.pose, "#2ca02c", "goal")):
+        ax.add_patch(PolygonPatch(_hull_xy(scenario, pose), closed=True, fill=False,
+                                  ec=color, lw=1.6, zorder=4, label=name))
+        # A short arrow shows the heading of the pose.
+        ax.annotate("", xy=(pose[0] + 0.4 * scenario.vessel.length * np.cos(pose[2]),
+                            pose[1] + 0.4 * scenario.vessel.length * np.sin(pose[2])),
+                    xytext=(pose[0], pose[1]),
+                    arrowprops=dict(arrowstyle="->", color=color, lw=1.2), zorder=4)
+
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m, east)")
+    ax.set_ylabel("y (m, north)")
+    return ax
+
+
+def _snapshot_indices(t: np.ndarray, every: float) -> np.ndarray:
+    """Row indices about ``every`` seconds apart, always including the first and last row."""
+    if len(t) == 0:
+        return np.zeros(0, dtype=int)
+    marks = np.arange(t[0], t[-1], every)
+    idx = np.searchsorted(t, marks)
+    return np.unique(np.concatenate([idx, [len(t) - 1]])).astype(int)
+
+
+def _title(run: RunResult, metrics: dict) -> str:
+    state = "docked" if metrics["docked"] else "not docked"
+    if metrics.get("reason") and metrics["reason"] != "docked":
+        state += f" ({metrics['reason']})"
+    pe, he = metrics["final_position_error_m"], metrics["final_heading_error_deg"]
+    err = (f"final error {pe:.2f} m, {he:.1f}°" if pe is not None and he is not None
+           else "no final pose")
+    mc = metrics["min_clearance_m"]
+    clear = f"min clearance {mc:.2f} m" if mc is not None else ""
+    return f"{metrics['scenario']} — {run.solver} / {run.plant} — {state}\n{err}; {clear}"
+
+
+def plot_run(run: RunResult, metrics: dict | None = None, clearances=None) -> Figure:
+    """The summary figure of one run (``run.png``).
+
+    Top: the map with padded shapes, the planned path, the sailed track, the hull every
+    ~5 s and the traffic tracks with a few ellipse snapshots. Bottom left: applied u, v, r vs t.
+    Bottom right: solve time per MPC step.
+
+    Parameters
+    ----------
+    run : RunResult
+    metrics : dict, optional
+        The result of :func:`autoberth.metrics.compute_metrics`, to avoid recomputing it.
+    clearances : optional
+        The result of :func:`autoberth.metrics.clearance_series`, likewise.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    sc = run.scenario
+    t = np.asarray(run.t, dtype=float)
+    eta = np.asarray(run.eta, dtype=float).reshape(len(t), 3)
+    nu = np.asarray(run.nu, dtype=float).reshape(len(t), 3)
+    clear = clearances if clearances is not None else clearance_series(run)
+    if metrics is None:
+        metrics = compute_metrics(run, clearances=clear)
+
+    fig = _new_figure((11.0, 10.0))
+    gs = fig.add_gridspec(2, 2, height_ratios=[3.2, 1.0])
+    ax = fig.add_subplot(gs[0, :])
+    ax_nu = fig.add_subplot(gs[1, 0])
+    ax_ms = fig.add_subplot(gs[1, 1])
+
+    plot_map(ax, sc, run.padded_obstacles, run.padded_boundary)
+
+    path = np.asarray(run.path, dtype=float).reshape(-1, 2)
+    if len(path):
+        ax.plot(path[:, 0], path[:, 1], color=_PATH, lw=1.2, ls="-.", marker="o", ms=3,
+                zorder=3, label="planned path")
+
+    # Traffic: the centre track over the run and the ellipse at a few times.
+    if len(t):
+        ts = np.linspace(t[0], t[-1], TRAFFIC_SNAPSHOTS)
+        for j, vessel in enumerate(sc.traffic):
+            c = np.array([vessel.center_at(tk) for tk in (t[0], t[-1])])
+            ax.plot(c[:, 0], c[:, 1], color=_TRAFFIC, lw=1.0, ls=":", zorder=2,
+                    label="traffic track" if j == 0 else None)
+            for i, tk in enumerate(ts):
+                alpha = 0.15 + 0.55 * i / max(len(ts) - 1, 1)
+                ax.add_patch(PolygonPatch(_xy(traffic_ellipse(vessel, tk)), closed=True,
+                                          fc=_TRAFFIC, ec=_TRAFFIC, alpha=alpha, lw=0.8,
+                                          zorder=2))
+                ax.text(*vessel.center_at(tk), f"{tk:.0f}", fontsize=6, ha="center",
+                        va="center", color="k", zorder=5)
+
+    # The hull along the track, light, with the time of each outline.
+    for k in _snapshot_indices(t, HULL_EVERY_S):
+        ax.add_patch(PolygonPatch(_hull_xy(sc, eta[k]), closed=True, fc=_TRACK, ec=_TRACK,
+                                  alpha=0.12, lw=0.6, zorder=3))
+        ax.text(eta[k, 0], eta[k, 1], f"{t[k]:.0f}", fontsize=6, ha="center", va="center",
+                color=_TRACK, zorder=5)
+    if len(t):
+        ax.plot(eta[:, 0], eta[:, 1], color=_TRACK, lw=1.6, zorder=4, label="sailed track")
+        ax.add_patch(PolygonPatch(_hull_xy(sc, eta[-1]), closed=True, fill=False, ec=_TRACK,
+                                  lw=1.6, zorder=4, label="final hull"))
+        # Where the hull came closest to anything.
+        k = int(np.argmin(clear[0]))
+        ax.plot(eta[k, 0], eta[k, 1], marker="x", color="crimson", ms=8, mew=2, zorder=6,
+                label=f"min clearance {clear[0][k]:.2f} m at t = {t[k]:.1f} s")
+
+    ax.legend(loc="best", fontsize=7, framealpha=0.85)
+    ax.set_title(_title(run, metrics), fontsize=10)
+
+    # Applied body velocities, held over each step.
+    if len(t):
+        for i, (name, color) in enumerate((("u (m/s)", "C0"), ("v (m/s)", "C1"),
+                                           ("r (rad/s)", "C2"))):
+            ax_nu.step(t, nu[:, i], where="post", color=color, lw=1.0, label=name)
+    ax_nu.axhline(0.0, color="k", lw=0.5)
+    ax_nu.set_xlabel("t (s)")
+    ax_nu.set_ylabel("applied ν")
+    ax_nu.legend(loc="best", fontsize=7, ncol=3)
+    ax_nu.grid(alpha=0.3)
+
+    solve_ms = np.asarray(run.solve_ms, dtype=float).ravel()
+    if solve_ms.size:
+        ts = t[: solve_ms.size] if len(t) >= solve_ms.size else np.arange(solve_ms.size) * run.dt
+        ax_ms.plot(ts, solve_ms, color="k", lw=0.8, label="solve time")
+        status = list(run.solver_status)[: solve_ms.size]
+        bad = np.array([str(s).lower() not in OK_STATUS for s in status]
+                       + [False] * (solve_ms.size - len(status)))
+        if bad.any():
+            ax_ms.plot(ts[bad], solve_ms[bad], "x", color="crimson", ms=5,
+                       label=f"not converged ({int(bad.sum())})")
+        ax_ms.legend(loc="best", fontsize=7)
+    else:
+        ax_ms.text(0.5, 0.5, "no MPC steps", transform=ax_ms.transAxes, ha="center",
+                   va="center")
+    ax_ms.set_xlabel("t (s)")
+    ax_ms.set_ylabel("solve (ms)")
+    ax_ms.grid(alpha=0.3)
+    return fig
+
+
+def animate_run(run: RunResult, path, fps: int = 10, max_frames: int = 300) -> None:
+    """Write an animated GIF of the run to ``path``.
+
+    The hull moves along the track, traffic ellipses move with time and the MPC's predicted
+    horizon (``run.predictions[k]``) is drawn as a thin line. At most ``max_frames`` rows,
+    evenly spaced and always including the last, become frames so the file stays small.
+    """
+    sc = run.scenario
+    t = np.asarray(run.t, dtype=float)
+    eta = np.asarray(run.eta, dtype=float).reshape(len(t), 3)
+    if len(t) == 0:
+        raise ValueError("cannot animate a run with no rows")
+    n_frames = max(1, min(len(t), int(max_frames)))
+    frames = np.unique(np.linspace(0, len(t) - 1, n_frames).round().astype(int))
+
+    # A fixed layout and no tick labels: every frame is a full redraw (PillowWriter saves the
+    # figure), and layout and text measurement would otherwise dominate the time per frame.
+    bx, by = _xy(sc.harbor.boundary).T
+    pad = 0.03 * max(np.ptp(bx), np.ptp(by))
+    xlim = (bx.min() - pad, bx.max() + pad)
+    ylim = (by.min() - pad, by.max() + pad)
+    width = 6.4  # in, at dpi 80: 512 px wide
+    height = float(np.clip(width * (ylim[1] - ylim[0]) / (xlim[1] - xlim[0]) + 0.35, 2.5, 8.0))
+    fig = _new_figure((width, height), layout=None)
+    ax = fig.add_axes((0.01, 0.01, 0.98, 1.0 - 0.36 / height))
+    plot_map(ax, sc, run.padded_obstacles, run.padded_boundary)
+    ax.set_axis_off()
+    path_xy = np.asarray(run.path, dtype=float).reshape(-1, 2)
+    if len(path_xy):
+        ax.plot(path_xy[:, 0], path_xy[:, 1], color=_PATH, lw=1.0, ls="-.", zorder=3)
+    ax.plot(eta[:, 0], eta[:, 1], color=_TRACK, lw=0.6, alpha=0.3, zorder=3)
+    (trail,) = ax.plot([], [], color=_TRACK, lw=1.4, zorder=4)
+    (horizon,) = ax.plot([], [], color="crimson", lw=1.0, zorder=7)
+    hull = PolygonPatch(_hull_xy(sc, eta[0]), closed=True, fc=_TRACK, ec="k", lw=0.8,
+                        alpha=0.8, zorder=6)
+    ax.add_patch(hull)
+    ellipses = []
+    for vessel in sc.traffic:
+        p = PolygonPatch(_xy(traffic_ellipse(vessel, t[0])), closed=True, fc=_TRAFFIC,
+                         ec=_TRAFFIC, alpha=0.5, zorder=5)
+        ax.add_patch(p)
+        ellipses.append(p)
+    label = ax.text(0.01, 0.99, "", transform=ax.transAxes, ha="left", va="top", fontsize=8,
+                    bbox=dict(fc="white", alpha=0.8, lw=0), zorder=8)
+    fig.suptitle(f"{sc.name} — {run.solver} / {run.plant}", fontsize=9, y=0.995, va="top")
+    # Fix the view on the boundary before animating so it does not rescale between frames.
+    ax.set_xlim(*xlim)
+    ax.set_ylim(*ylim)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_autoscale_on(False)
+
+    predictions = list(run.predictions or ())
+    writer = PillowWriter(fps=fps)
+    with writer.saving(fig, str(Path(path)), dpi=80):
+        for k in frames:
+            hull.set_xy(_hull_xy(sc, eta[k]))
+            for p, vessel in zip(ellipses, sc.traffic):
+                p.set_xy(_xy(traffic_ellipse(vessel, t[k])))
+            trail.set_data(eta[: k + 1, 0], eta[: k + 1, 1])
+            pred = np.asarray(predictions[k], dtype=float) if k < len(predictions) else None
+            if pred is not None and pred.ndim == 2 and pred.shape[0] and pred.shape[1] >= 2:
+                horizon.set_data(pred[:, 0], pred[:, 1])
+            else:
+                horizon.set_data([], [])
+            label.set_text(f"t = {t[k]:6.1f} s")
+            writer.grab_frame()
