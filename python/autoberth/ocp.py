@@ -1,0 +1,358 @@
+"""The one optimal control problem (formulation.md), in CasADi, and its parameter layout.
+
+Everything that solves the docking problem — the generated PANOC solver, IPOPT in single and
+multiple shooting, fatrop — builds its cost from the functions in this module, so a comparison
+compares solvers, not formulations.
+
+The cost is split into three pieces that every transcription shares:
+
+- ``control_cost(nu_k, nu_{k-1})``: control reference, acceleration and forward-drive terms;
+- ``state_cost(eta_k, k)``: static polygons, boundary, moving ellipses and cross-track error,
+  evaluated at the three hull reference points of the pose reached after step k (k = 1..N);
+- ``terminal_cost(eta_N)``: terminal pose.
+
+Single shooting (PANOC, IPOPT-SS) rolls the states out of U; multiple shooting (IPOPT-MS,
+fatrop) makes them decision variables. Each piece is a ``casadi.Function`` built once from SX and
+called N times, so generated code holds each piece once instead of one expanded graph.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import casadi as cs
+import numpy as np
+
+NX = 3  # pose eta = (x, y, psi)
+NU = 3  # body velocity nu = (u, v, r), the control input
+EPS_SEG = 1e-9  # m^2, keeps the segment projection finite for zero-length segments
+
+# Weight names, in parameter order. Defaults are tuned for the 12.5 m boat (see mpc.py).
+WEIGHT_NAMES = (
+    "obstacle",  # Q_O
+    "boundary",  # Q_B
+    "moving",  # Q_D
+    "cte",  # Q_CTE
+    "nu_u", "nu_v", "nu_r",  # Q_nu, diagonal
+    "acc_u", "acc_v", "acc_r",  # Q_A, diagonal
+    "sway_acc",  # Q_V
+    "terminal_pos",  # Q_N
+    "terminal_psi",  # Q_psi
+)
+
+HALFSPACES_PER_OBSTACLE = 4  # triangles repeat one edge
+STATIC_SLOT = 3 * HALFSPACES_PER_OBSTACLE + 2  # (a_x, a_y, b) x 4, scale, on
+BOUNDARY_ROW = 4  # a_x, a_y, b, on
+MOVING_SLOT = 8  # c_x, c_y, v_x, v_y, semi-axis a, semi-axis b, rotation, on
+
+
+@dataclass(frozen=True)
+class Sizes:
+    """The sizes fixed at code generation."""
+
+    horizon: int = 40  # N
+    dt: float = 0.25  # s
+    n_static: int = 16  # N_O static-obstacle slots
+    n_moving: int = 4  # N_D moving-obstacle slots
+    n_path: int = 10  # P path points
+    n_boundary: int = 8  # boundary half-space rows (convex boundary with up to 8 edges)
+
+    def __post_init__(self) -> None:
+        for name in ("horizon", "n_static", "n_moving", "n_path", "n_boundary"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"Sizes.{name} must be a positive integer, got {value!r}")
+        if self.n_path < 2:
+            raise ValueError(f"Sizes.n_path must be at least 2, got {self.n_path}")
+        if not (np.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"Sizes.dt must be a positive number of seconds, got {self.dt!r}")
+
+    @property
+    def n_decision(self) -> int:
+        return NU * self.horizon
+
+    def tag(self) -> str:
+        return (f"N{self.horizon}_dt{int(round(self.dt * 1000))}ms_O{self.n_static}"
+                f"_D{self.n_moving}_P{self.n_path}_B{self.n_boundary}")
+
+
+class ParamLayout:
+    """Where each quantity sits in the solver's parameter vector p. Defined here only."""
+
+    def __init__(self, sizes: Sizes):
+        self.sizes = sizes
+        fields = [
+            ("eta0", NX),
+            ("nu_prev", NU),
+            ("eta_f", NX),
+            ("nu_ref", NU),
+            ("nu_min", NU),  # box bounds, so one solver serves every vessel
+            ("nu_max", NU),
+            ("weights", len(WEIGHT_NAMES)),
+            ("ref_offset", 1),  # m, L/3: distance of the bow and stern points from the centre
+            ("boundary", BOUNDARY_ROW * sizes.n_boundary),
+            ("static", STATIC_SLOT * sizes.n_static),
+            ("moving", MOVING_SLOT * sizes.n_moving),
+            ("path", 2 * sizes.n_path),
+        ]
+        self.slices: dict[str, slice] = {}
+        start = 0
+        for name, length in fields:
+            self.slices[name] = slice(start, start + length)
+            start += length
+        self.size = start
+
+    def __getitem__(self, name: str) -> slice:
+        return self.slices[name]
+
+    def pack(
+        self,
+        *,
+        eta0,
+        nu_prev,
+        eta_f,
+        nu_ref,
+        nu_min,
+        nu_max,
+        weights,
+        ref_offset: float,
+        boundary,
+        static,
+        moving,
+        path,
+    ) -> np.ndarray:
+        """Assemble p from its parts.
+
+        ``boundary`` is (n_boundary, 4), ``static`` (n_static, 14), ``moving`` (n_moving, 8) and
+        ``path`` (n_path, 2); rows with ``on = 0`` are ignored by the cost.
+        """
+        p = np.zeros(self.size)
+        parts = dict(eta0=eta0, nu_prev=nu_prev, eta_f=eta_f, nu_ref=nu_ref, nu_min=nu_min,
+                     nu_max=nu_max, weights=weights,
+                     ref_offset=[ref_offset], boundary=boundary, static=static, moving=moving,
+                     path=path)
+        for name, value in parts.items():
+            flat = np.asarray(value, dtype=float).ravel()
+            expected = self.slices[name].stop - self.slices[name].start
+            if flat.size != expected:
+                raise ValueError(f"parameter block '{name}' needs {expected} numbers, got {flat.size}")
+            p[self.slices[name]] = flat
+        return p
+
+    def unpack(self, p) -> dict[str, np.ndarray]:
+        p = np.asarray(p, dtype=float)
+        if p.shape != (self.size,):
+            raise ValueError(f"parameter vector needs shape ({self.size},), got {p.shape}")
+        s = self.sizes
+        shapes = {"boundary": (s.n_boundary, BOUNDARY_ROW), "static": (s.n_static, STATIC_SLOT),
+                  "moving": (s.n_moving, MOVING_SLOT), "path": (s.n_path, 2)}
+        out = {}
+        for name, sl in self.slices.items():
+            block = p[sl]
+            out[name] = block.reshape(shapes[name]) if name in shapes else block.copy()
+        out["ref_offset"] = float(out["ref_offset"][0])
+        return out
+
+
+def weights_vector(**weights: float) -> np.ndarray:
+    """Weights in parameter order; every name in WEIGHT_NAMES is required."""
+    missing = [n for n in WEIGHT_NAMES if n not in weights]
+    unknown = [n for n in weights if n not in WEIGHT_NAMES]
+    if missing or unknown:
+        raise ValueError(f"weights: missing {missing}, unknown {unknown}")
+    return np.array([float(weights[n]) for n in WEIGHT_NAMES])
+
+
+# ----------------------------------------------------------------------------------------------
+# Model
+# ----------------------------------------------------------------------------------------------
+
+def rotation(psi):
+    """R(psi) of formulation.md, for CasADi or numpy scalars."""
+    c, s = cs.cos(psi), cs.sin(psi)
+    return cs.vertcat(cs.horzcat(c, -s, 0), cs.horzcat(s, c, 0), cs.horzcat(0, 0, 1))
+
+
+def kinematics(eta, nu):
+    """eta_dot = R(psi) nu."""
+    return cs.mtimes(rotation(eta[2]), nu)
+
+
+def rk4(eta, nu, dt):
+    """One RK4 step of the kinematic model with nu held over dt (zero-order hold)."""
+    k1 = kinematics(eta, nu)
+    k2 = kinematics(eta + dt / 2 * k1, nu)
+    k3 = kinematics(eta + dt / 2 * k2, nu)
+    k4 = kinematics(eta + dt * k3, nu)
+    return eta + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def _pos(z):
+    return cs.fmax(z, 0)
+
+
+def angle_distance_sq(a, b):
+    """Wrap-safe squared angle distance, 2(1 - cos(a - b)) ~ (a - b)^2 near zero."""
+    return 2 * (1 - cs.cos(a - b))
+
+
+class Formulation:
+    """The cost pieces as CasADi Functions for one set of sizes."""
+
+    def __init__(self, sizes: Sizes = Sizes()):
+        self.sizes = sizes
+        self.layout = ParamLayout(sizes)
+
+    # -- pieces -------------------------------------------------------------------------------
+    @cached_property
+    def step(self) -> cs.Function:
+        eta = cs.SX.sym("eta", NX)
+        nu = cs.SX.sym("nu", NU)
+        return cs.Function("step", [eta, nu], [rk4(eta, nu, self.sizes.dt)], ["eta", "nu"], ["eta_next"])
+
+    def _weights(self, p):
+        w = p[self.layout["weights"]]
+        return {name: w[i] for i, name in enumerate(WEIGHT_NAMES)}
+
+    @cached_property
+    def control_cost(self) -> cs.Function:
+        nu = cs.SX.sym("nu", NU)
+        nu_prev = cs.SX.sym("nu_prev", NU)
+        p = cs.SX.sym("p", self.layout.size)
+        w = self._weights(p)
+        ref = p[self.layout["nu_ref"]]
+        e = nu - ref
+        d = nu - nu_prev
+        cost = (w["nu_u"] * e[0] ** 2 + w["nu_v"] * e[1] ** 2 + w["nu_r"] * e[2] ** 2
+                + w["acc_u"] * d[0] ** 2 + w["acc_v"] * d[1] ** 2 + w["acc_r"] * d[2] ** 2
+                + w["sway_acc"] * (d[1] / self.sizes.dt) ** 2)
+        return cs.Function("control_cost", [nu, nu_prev, p], [cost], ["nu", "nu_prev", "p"], ["cost"])
+
+    def obstacle_terms(self, points, t, p):
+        """Static, boundary and moving-obstacle penalties at the reference points (SX)."""
+        lay, s = self.layout, self.sizes
+        w = self._weights(p)
+        bnd = cs.reshape(p[lay["boundary"]], BOUNDARY_ROW, s.n_boundary).T
+        sta = cs.reshape(p[lay["static"]], STATIC_SLOT, s.n_static).T
+        mov = cs.reshape(p[lay["moving"]], MOVING_SLOT, s.n_moving).T
+        j_o = 0
+        j_b = 0
+        j_d = 0
+        for q in points:
+            for m in range(s.n_boundary):
+                h = bnd[m, 2] - bnd[m, 0] * q[0] - bnd[m, 1] * q[1]
+                j_b += bnd[m, 3] * _pos(-h) ** 2
+            for n in range(s.n_static):
+                prod = sta[n, 3 * HALFSPACES_PER_OBSTACLE]  # the size normalisation
+                for m in range(HALFSPACES_PER_OBSTACLE):
+                    a_x, a_y, b = sta[n, 3 * m], sta[n, 3 * m + 1], sta[n, 3 * m + 2]
+                    prod = prod * _pos(b - a_x * q[0] - a_y * q[1]) ** 2
+                j_o += sta[n, STATIC_SLOT - 1] * prod
+            for n in range(s.n_moving):
+                cx = mov[n, 0] + t * mov[n, 2]
+                cy = mov[n, 1] + t * mov[n, 3]
+                a, b, th = mov[n, 4], mov[n, 5], mov[n, 6]
+                dx, dy = q[0] - cx, q[1] - cy
+                c, sn = cs.cos(th), cs.sin(th)
+                along = c * dx + sn * dy
+                across = -sn * dx + c * dy
+                j_d += mov[n, 7] * _pos(1 - (along / a) ** 2 - (across / b) ** 2) ** 2
+        return w["obstacle"] * j_o + w["boundary"] * j_b + w["moving"] * j_d
+
+    def cross_track(self, q, p):
+        """Squared distance from q to the path window (polyline of n_path points)."""
+        path = cs.reshape(p[self.layout["path"]], 2, self.sizes.n_path).T
+        best = None
+        for j in range(self.sizes.n_path - 1):
+            s0 = path[j, :].T
+            seg = path[j + 1, :].T - s0
+            tt = cs.fmin(cs.fmax(cs.dot(q - s0, seg) / (cs.dot(seg, seg) + EPS_SEG), 0), 1)
+            d = s0 + tt * seg - q
+            dist = cs.dot(d, d)
+            best = dist if best is None else cs.fmin(best, dist)
+        return best
+
+    @cached_property
+    def state_cost(self) -> cs.Function:
+        eta = cs.SX.sym("eta", NX)
+        k = cs.SX.sym("k")  # step index along the horizon (time k * dt from now)
+        p = cs.SX.sym("p", self.layout.size)
+        w = self._weights(p)
+        off = p[self.layout["ref_offset"]][0]
+        centre = eta[0:2]
+        heading = cs.vertcat(cs.cos(eta[2]), cs.sin(eta[2]))
+        points = [centre + off * heading, centre, centre - off * heading]
+        cost = self.obstacle_terms(points, k * self.sizes.dt, p) + w["cte"] * self.cross_track(centre, p)
+        return cs.Function("state_cost", [eta, k, p], [cost], ["eta", "k", "p"], ["cost"])
+
+    @cached_property
+    def terminal_cost(self) -> cs.Function:
+        eta = cs.SX.sym("eta", NX)
+        p = cs.SX.sym("p", self.layout.size)
+        w = self._weights(p)
+        f = p[self.layout["eta_f"]]
+        cost = (w["terminal_pos"] * ((eta[0] - f[0]) ** 2 + (eta[1] - f[1]) ** 2)
+                + w["terminal_psi"] * angle_distance_sq(eta[2], f[2]))
+        return cs.Function("terminal_cost", [eta, p], [cost], ["eta", "p"], ["cost"])
+
+    # -- transcriptions -----------------------------------------------------------------------
+    def single_shooting_cost(self, u, p):
+        """J(U, p) with the states rolled out of U from eta0 (u: 3N vector, MX or SX)."""
+        lay, n = self.layout, self.sizes.horizon
+        eta = p[lay["eta0"]]
+        nu_prev = p[lay["nu_prev"]]
+        cost = 0
+        for k in range(n):
+            nu = u[NU * k:NU * (k + 1)]
+            cost += self.control_cost(nu, nu_prev, p)
+            eta = self.step(eta, nu)
+            cost += self.state_cost(eta, k + 1, p)
+            nu_prev = nu
+        return cost + self.terminal_cost(eta, p)
+
+    def unscale(self, z, p):
+        """nu = nu_min + (nu_max - nu_min) * z, per step: PANOC works on z in [0, 1]^(3N).
+
+        The unit box does not change with the vessel, and it puts surge, sway and yaw rate on one
+        scale, which conditions PANOC's L-BFGS better than raw m/s against rad/s.
+        """
+        lo = p[self.layout["nu_min"]]
+        span = p[self.layout["nu_max"]] - lo
+        return cs.vertcat(*[lo + span * z[NU * k:NU * (k + 1)] for k in range(self.sizes.horizon)])
+
+    def scale(self, u, p) -> np.ndarray:
+        """Inverse of unscale, numpy; z is clipped into [0, 1]."""
+        lay = self.layout
+        lo = np.tile(np.asarray(p[lay["nu_min"]], float), self.sizes.horizon)
+        span = np.tile(np.asarray(p[lay["nu_max"]], float) - np.asarray(p[lay["nu_min"]], float),
+                       self.sizes.horizon)
+        return np.clip((np.asarray(u, float).ravel() - lo) / span, 0.0, 1.0)
+
+    def rollout(self, u, p):
+        """Poses (N+1, 3) reached by U from eta0 (numpy in, numpy out)."""
+        u = np.asarray(u, dtype=float).reshape(self.sizes.horizon, NU)
+        eta = np.asarray(p[self.layout["eta0"]], dtype=float)
+        out = [eta]
+        for nu in u:
+            eta = np.asarray(self.step(eta, nu)).ravel()
+            out.append(eta)
+        return np.array(out)
+
+    @cached_property
+    def cost_function(self) -> cs.Function:
+        """The common judge: J(U, p) as one CasADi Function (MX graph of the pieces)."""
+        u = cs.MX.sym("u", self.sizes.n_decision)
+        p = cs.MX.sym("p", self.layout.size)
+        return cs.Function("cost", [u, p], [self.single_shooting_cost(u, p)], ["u", "p"], ["cost"])
+
+    @cached_property
+    def gradient_function(self) -> cs.Function:
+        u = cs.MX.sym("u", self.sizes.n_decision)
+        p = cs.MX.sym("p", self.layout.size)
+        j = self.single_shooting_cost(u, p)
+        return cs.Function("grad", [u, p], [cs.gradient(j, u)], ["u", "p"], ["grad"])
+
+    def bounds(self, nu_min, nu_max) -> tuple[np.ndarray, np.ndarray]:
+        """Box bounds on U from per-step (u, v, r) bounds."""
+        n = self.sizes.horizon
+        return np.tile(np.asarray(nu_min, float), n), np.tile(np.asarray(nu_max, float), n)

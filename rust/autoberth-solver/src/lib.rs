@@ -1,0 +1,433 @@
+//! pyo3 bindings for the PANOC solver that opengen generated from `autoberth.ocp`.
+//!
+//! The generated crate supplies the cost and its gradient (CasADi C code). This crate builds a
+//! PANOC optimizer from the `optimization_engine` crate around them, so that tolerance, L-BFGS
+//! memory, iteration and time caps are run-time settings instead of compile-time constants.
+//!
+//! Safety rules kept here, because Python callers must never see a crash:
+//! - every length and every number is checked before it reaches C (ValueError otherwise);
+//! - the generated C keeps its workspaces in global statics, so all calls into it go through one
+//!   process-wide lock;
+//! - any Rust panic is caught and raised as RuntimeError.
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use numpy::{PyArray1, PyReadonlyArray1};
+use optimization_engine::constraints::Rectangle;
+use optimization_engine::panoc::{PANOCCache, PANOCOptimizer};
+use optimization_engine::core::ExitStatus;
+use optimization_engine::{Problem, SolverError};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+
+use icasadi_autoberth_mpc as icasadi;
+
+mod native;
+
+/// Number of decision variables (3 N, scaled controls z in [0, 1]).
+const NZ: usize = autoberth_mpc::AUTOBERTH_MPC_NUM_DECISION_VARIABLES;
+/// Length of the parameter vector (layout in `autoberth.ocp.ParamLayout`).
+const NP: usize = autoberth_mpc::AUTOBERTH_MPC_NUM_PARAMETERS;
+
+// The hand-written cost reads the same layout as the generated one.
+const _: () = assert!(native::NZ == NZ && native::N_PARAMETERS == NP);
+
+/// The generated C code is not re-entrant: one evaluation at a time per process.
+static CASADI_LOCK: Mutex<()> = Mutex::new(());
+
+fn lock() -> std::sync::MutexGuard<'static, ()> {
+    // A panic while holding the lock poisons it; the data it guards is the C workspace, which
+    // is rewritten on every call, so recovering the guard is safe.
+    CASADI_LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn eval_cost(z: &[f64], p: &[f64], c: &mut f64) -> Result<(), SolverError> {
+    if icasadi::cost(z, &[], p, c) != 0 {
+        return Err(SolverError::Cost("cost evaluation failed"));
+    }
+    if !c.is_finite() {
+        return Err(SolverError::NotFiniteComputation("cost is not finite"));
+    }
+    Ok(())
+}
+
+fn eval_grad(z: &[f64], p: &[f64], g: &mut [f64]) -> Result<(), SolverError> {
+    if icasadi::grad(z, &[], p, g) != 0 {
+        return Err(SolverError::Cost("gradient evaluation failed"));
+    }
+    if !g.iter().all(|x| x.is_finite()) {
+        return Err(SolverError::NotFiniteComputation("gradient is not finite"));
+    }
+    Ok(())
+}
+
+/// Which implementation of the one formulation evaluates cost and gradient.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Backend {
+    /// Hand-written cost and exact adjoint gradient (native.rs), skipping inactive terms.
+    Native,
+    /// The CasADi C code that opengen generated.
+    Casadi,
+}
+
+impl Backend {
+    fn parse(name: &str) -> PyResult<Self> {
+        match name {
+            "native" => Ok(Backend::Native),
+            "casadi" => Ok(Backend::Casadi),
+            other => Err(PyValueError::new_err(format!(
+                "backend must be 'native' or 'casadi', got {other:?}"
+            ))),
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Backend::Native => "native",
+            Backend::Casadi => "casadi",
+        }
+    }
+
+    fn cost(self, z: &[f64], p: &[f64], c: &mut f64) -> Result<(), SolverError> {
+        match self {
+            Backend::Casadi => eval_cost(z, p, c),
+            Backend::Native => {
+                *c = native::cost(z, p);
+                if c.is_finite() {
+                    Ok(())
+                } else {
+                    Err(SolverError::NotFiniteComputation("cost is not finite"))
+                }
+            }
+        }
+    }
+
+    fn grad(self, z: &[f64], p: &[f64], g: &mut [f64]) -> Result<(), SolverError> {
+        match self {
+            Backend::Casadi => eval_grad(z, p, g),
+            Backend::Native => {
+                native::cost_and_gradient(z, p, g);
+                if g.iter().all(|x| x.is_finite()) {
+                    Ok(())
+                } else {
+                    Err(SolverError::NotFiniteComputation("gradient is not finite"))
+                }
+            }
+        }
+    }
+}
+
+fn check_vector(name: &str, x: &[f64], len: usize) -> PyResult<()> {
+    if x.len() != len {
+        return Err(PyValueError::new_err(format!(
+            "{name} must have length {len}, got {}",
+            x.len()
+        )));
+    }
+    if let Some((i, v)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(PyValueError::new_err(format!("{name}[{i}] is {v}, not a finite number")));
+    }
+    Ok(())
+}
+
+fn as_slice<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<&'a [f64]> {
+    a.as_slice()
+        .map_err(|_| PyValueError::new_err(format!("{name} must be a contiguous 1-D float64 array")))
+}
+
+fn guarded<T>(what: &str, f: impl FnOnce() -> T) -> PyResult<T> {
+    catch_unwind(AssertUnwindSafe(f)).map_err(|e| {
+        let msg = e
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| e.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown panic".to_string());
+        PyRuntimeError::new_err(format!("{what} failed inside the Rust solver: {msg}"))
+    })
+}
+
+/// The result of one solve.
+#[pyclass(module = "autoberth._solver", frozen, get_all)]
+pub struct SolveResult {
+    /// Scaled decision vector z in [0, 1]^(3N) (the best iterate found).
+    z: Py<PyArray1<f64>>,
+    /// Cost at z (NaN when the solver failed).
+    cost: f64,
+    /// "converged", "max_iterations", "max_duration", "not_finite" or "cost_error".
+    status: String,
+    iterations: usize,
+    /// Wall time inside the solver, milliseconds.
+    solve_time_ms: f64,
+    /// Norm of the fixed-point residual at z (scaled).
+    norm_fpr: f64,
+}
+
+#[pymethods]
+impl SolveResult {
+    fn __repr__(&self) -> String {
+        format!(
+            "SolveResult(status={:?}, cost={:.6e}, iterations={}, solve_time_ms={:.3})",
+            self.status, self.cost, self.iterations, self.solve_time_ms
+        )
+    }
+}
+
+/// PANOC on the generated docking cost, with run-time settings.
+#[pyclass(module = "autoberth._solver")]
+pub struct Solver {
+    backend: Backend,
+    cache: PANOCCache<f64>,
+    tolerance: f64,
+    lbfgs_memory: usize,
+    max_iterations: usize,
+    max_duration: Option<Duration>,
+}
+
+#[pymethods]
+impl Solver {
+    #[new]
+    #[pyo3(signature = (tolerance = 1e-5, lbfgs_memory = 10, max_iterations = 500, max_duration_ms = None, backend = "native"))]
+    fn new(
+        tolerance: f64,
+        lbfgs_memory: usize,
+        max_iterations: usize,
+        max_duration_ms: Option<f64>,
+        backend: &str,
+    ) -> PyResult<Self> {
+        let backend = Backend::parse(backend)?;
+        if !(tolerance.is_finite() && tolerance > 0.0) {
+            return Err(PyValueError::new_err(format!(
+                "tolerance must be a positive number, got {tolerance}"
+            )));
+        }
+        if !(1..=500).contains(&lbfgs_memory) {
+            return Err(PyValueError::new_err(format!(
+                "lbfgs_memory must be between 1 and 500, got {lbfgs_memory}"
+            )));
+        }
+        if max_iterations == 0 {
+            return Err(PyValueError::new_err("max_iterations must be at least 1, got 0"));
+        }
+        let max_duration = match max_duration_ms {
+            None => None,
+            Some(ms) if ms.is_finite() && ms > 0.0 => Some(Duration::from_secs_f64(ms / 1000.0)),
+            Some(ms) => {
+                return Err(PyValueError::new_err(format!(
+                    "max_duration_ms must be a positive number or None, got {ms}"
+                )))
+            }
+        };
+        let cache = guarded("creating the PANOC cache", || {
+            PANOCCache::new(NZ, tolerance, lbfgs_memory)
+        })?;
+        {
+            let _g = lock();
+            icasadi::init_autoberth_mpc();
+        }
+        Ok(Solver { backend, cache, tolerance, lbfgs_memory, max_iterations, max_duration })
+    }
+
+    /// Length of z (3 N).
+    #[getter]
+    fn n_decision(&self) -> usize {
+        NZ
+    }
+
+    /// Length of the parameter vector.
+    #[getter]
+    fn n_parameters(&self) -> usize {
+        NP
+    }
+
+    /// "native" (hand-written adjoint) or "casadi" (opengen-generated C).
+    #[getter]
+    fn backend(&self) -> &'static str {
+        self.backend.name()
+    }
+
+    #[getter]
+    fn tolerance(&self) -> f64 {
+        self.tolerance
+    }
+
+    #[getter]
+    fn lbfgs_memory(&self) -> usize {
+        self.lbfgs_memory
+    }
+
+    #[getter]
+    fn max_iterations(&self) -> usize {
+        self.max_iterations
+    }
+
+    #[getter]
+    fn max_duration_ms(&self) -> Option<f64> {
+        self.max_duration.map(|d| d.as_secs_f64() * 1000.0)
+    }
+
+    /// Solve from the warm start z0 with parameters p. The GIL is released while solving.
+    fn solve<'py>(
+        &mut self,
+        py: Python<'py>,
+        params: PyReadonlyArray1<'py, f64>,
+        z0: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<SolveResult> {
+        let p = as_slice("params", &params)?.to_vec();
+        let mut z = as_slice("z0", &z0)?.to_vec();
+        check_vector("params", &p, NP)?;
+        check_vector("z0", &z, NZ)?;
+        for zi in z.iter_mut() {
+            *zi = zi.clamp(0.0, 1.0);
+        }
+        let z_start = z.clone();
+        let tolerance = self.tolerance;
+        let max_iter = self.max_iterations;
+        let max_duration = self.max_duration;
+        let cache = &mut self.cache;
+        let backend = self.backend;
+        let outcome = py.detach(|| {
+            guarded("PANOC solve", move || {
+                let _g = if backend == Backend::Casadi { Some(lock()) } else { None };
+                let lo = vec![0.0; NZ];
+                let hi = vec![1.0; NZ];
+                let bounds = Rectangle::new(Some(&lo), Some(&hi));
+                let f = |u: &[f64], c: &mut f64| backend.cost(u, &p, c);
+                let df = |u: &[f64], g: &mut [f64]| backend.grad(u, &p, g);
+                let problem = Problem::new(&bounds, df, f);
+                let t0 = Instant::now();
+                let mut opt = PANOCOptimizer::new(problem, cache)
+                    .with_tolerance(tolerance)
+                    .with_max_iter(max_iter);
+                if let Some(d) = max_duration {
+                    opt = opt.with_max_duration(d);
+                }
+                let r = opt.solve(&mut z);
+                (r, z, t0.elapsed())
+            })
+        })?;
+        let (r, z, elapsed) = outcome;
+        let ms = elapsed.as_secs_f64() * 1000.0;
+        let result = match r {
+            Ok(st) => {
+                let status = match st.exit_status() {
+                    ExitStatus::Converged => "converged",
+                    ExitStatus::NotConvergedIterations => "max_iterations",
+                    ExitStatus::NotConvergedOutOfTime => "max_duration",
+                };
+                SolveResult {
+                    z: PyArray1::from_vec(py, z).unbind(),
+                    cost: st.cost_value(),
+                    status: status.to_string(),
+                    iterations: st.iterations(),
+                    solve_time_ms: ms,
+                    norm_fpr: st.norm_fpr(),
+                }
+            }
+            Err(e) => {
+                let status = match e {
+                    SolverError::NotFiniteComputation(_) => "not_finite",
+                    _ => "cost_error",
+                };
+                SolveResult {
+                    z: PyArray1::from_vec(py, z_start).unbind(),
+                    cost: f64::NAN,
+                    status: status.to_string(),
+                    iterations: 0,
+                    solve_time_ms: ms,
+                    norm_fpr: f64::NAN,
+                }
+            }
+        };
+        Ok(result)
+    }
+
+    /// Mean microseconds of one cost and one gradient evaluation at (z, p), timed in Rust.
+    #[pyo3(signature = (z, params, repeats = 1000))]
+    fn time_evaluations(
+        &self,
+        z: PyReadonlyArray1<'_, f64>,
+        params: PyReadonlyArray1<'_, f64>,
+        repeats: usize,
+    ) -> PyResult<(f64, f64)> {
+        let z = as_slice("z", &z)?;
+        let p = as_slice("params", &params)?;
+        check_vector("z", z, NZ)?;
+        check_vector("params", p, NP)?;
+        let backend = self.backend;
+        let repeats = repeats.max(1);
+        guarded("timing", || {
+            let _g = lock();
+            let mut c = 0.0;
+            let mut g = vec![0.0; NZ];
+            let t0 = Instant::now();
+            for _ in 0..repeats {
+                let _ = backend.cost(std::hint::black_box(z), p, &mut c);
+            }
+            let tc = t0.elapsed().as_secs_f64() * 1e6 / repeats as f64;
+            let t0 = Instant::now();
+            for _ in 0..repeats {
+                let _ = backend.grad(std::hint::black_box(z), p, &mut g);
+            }
+            let tg = t0.elapsed().as_secs_f64() * 1e6 / repeats as f64;
+            (tc, tg)
+        })
+    }
+
+    /// The generated cost J(z, p).
+    fn cost(&self, z: PyReadonlyArray1<'_, f64>, params: PyReadonlyArray1<'_, f64>) -> PyResult<f64> {
+        let z = as_slice("z", &z)?;
+        let p = as_slice("params", &params)?;
+        check_vector("z", z, NZ)?;
+        check_vector("params", p, NP)?;
+        let backend = self.backend;
+        guarded("cost evaluation", || {
+            let _g = lock();
+            let mut c = f64::NAN;
+            match backend.cost(z, p, &mut c) {
+                Ok(()) => c,
+                Err(_) => f64::NAN,
+            }
+        })
+    }
+
+    /// The generated gradient dJ/dz (z, p).
+    fn gradient<'py>(
+        &self,
+        py: Python<'py>,
+        z: PyReadonlyArray1<'py, f64>,
+        params: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let z = as_slice("z", &z)?;
+        let p = as_slice("params", &params)?;
+        check_vector("z", z, NZ)?;
+        check_vector("params", p, NP)?;
+        let backend = self.backend;
+        let g = guarded("gradient evaluation", || {
+            let _g = lock();
+            let mut g = vec![0.0; NZ];
+            if backend.grad(z, p, &mut g).is_err() {
+                g.iter_mut().for_each(|x| *x = f64::NAN);
+            }
+            g
+        })?;
+        Ok(PyArray1::from_vec(py, g))
+    }
+}
+
+/// "release" or "debug": the cargo profile this extension was built with.
+#[pyfunction]
+fn build_profile() -> &'static str {
+    env!("PROFILE")
+}
+
+#[pymodule]
+fn _solver(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Solver>()?;
+    m.add_class::<SolveResult>()?;
+    m.add_function(wrap_pyfunction!(build_profile, m)?)?;
+    m.add("N_DECISION", NZ)?;
+    m.add("N_PARAMETERS", NP)?;
+    Ok(())
+}

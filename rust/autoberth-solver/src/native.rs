@@ -1,0 +1,370 @@
+//! The docking cost of `autoberth.ocp` and its exact adjoint gradient, hand-written.
+//!
+//! Same formulation, same parameter layout (constants generated from `ParamLayout`), same
+//! arithmetic as the CasADi functions; tests compare the two at random points. What this adds is
+//! skipping: an obstacle term is a product of squared hinges, so it and its gradient are exactly
+//! zero as soon as one half-space test fails, and a switched-off slot costs nothing. The CasADi
+//! code evaluates every slot at every stage; this code touches only the terms that are live.
+//!
+//! Decision vector z in [0, 1]^(3N); nu_k = nu_min + (nu_max - nu_min) z_k.
+
+#![allow(clippy::needless_range_loop)]
+
+include!(concat!(env!("CARGO_MANIFEST_DIR"), "/../../build/solver/layout.rs"));
+
+pub const NZ: usize = 3 * HORIZON;
+
+const TAU: [f64; 4] = [0.0, 0.5 * DT, 0.5 * DT, DT];
+const RK_W: [f64; 4] = [1.0, 2.0, 2.0, 1.0];
+
+/// Per-call data decoded once from p.
+struct Params<'a> {
+    p: &'a [f64],
+    lo: [f64; 3],
+    span: [f64; 3],
+    w: &'a [f64],
+    off: f64,
+    // moving obstacles: cos and sin of the rotation, 1/a^2 and 1/b^2, on flag
+    mov_trig: [[f64; 4]; N_MOVING],
+    mov_on: [bool; N_MOVING],
+    static_on: [bool; N_STATIC],
+    boundary_on: [bool; N_BOUNDARY],
+}
+
+impl<'a> Params<'a> {
+    fn new(p: &'a [f64]) -> Self {
+        let mut lo = [0.0; 3];
+        let mut span = [0.0; 3];
+        for i in 0..3 {
+            lo[i] = p[OFF_NU_MIN + i];
+            span[i] = p[OFF_NU_MAX + i] - p[OFF_NU_MIN + i];
+        }
+        let mut mov_trig = [[0.0; 4]; N_MOVING];
+        let mut mov_on = [false; N_MOVING];
+        for n in 0..N_MOVING {
+            let s = &p[OFF_MOVING + n * MOVING_SLOT..OFF_MOVING + (n + 1) * MOVING_SLOT];
+            mov_on[n] = s[7] != 0.0;
+            mov_trig[n] = [s[6].cos(), s[6].sin(), 1.0 / (s[4] * s[4]), 1.0 / (s[5] * s[5])];
+        }
+        let mut static_on = [false; N_STATIC];
+        for n in 0..N_STATIC {
+            static_on[n] = p[OFF_STATIC + n * STATIC_SLOT + STATIC_SLOT - 1] != 0.0;
+        }
+        let mut boundary_on = [false; N_BOUNDARY];
+        for m in 0..N_BOUNDARY {
+            boundary_on[m] = p[OFF_BOUNDARY + m * BOUNDARY_ROW + 3] != 0.0;
+        }
+        Params {
+            p,
+            lo,
+            span,
+            w: &p[OFF_WEIGHTS..OFF_REF_OFFSET],
+            off: p[OFF_REF_OFFSET],
+            mov_trig,
+            mov_on,
+            static_on,
+            boundary_on,
+        }
+    }
+
+    #[inline]
+    fn nu(&self, z: &[f64], k: usize) -> [f64; 3] {
+        [
+            self.lo[0] + self.span[0] * z[3 * k],
+            self.lo[1] + self.span[1] * z[3 * k + 1],
+            self.lo[2] + self.span[2] * z[3 * k + 2],
+        ]
+    }
+}
+
+/// RK4 step of eta_dot = R(psi) nu with nu held; psi advances exactly by r * tau.
+#[inline]
+fn step(eta: &[f64; 3], nu: &[f64; 3]) -> [f64; 3] {
+    let (mut dx, mut dy) = (0.0, 0.0);
+    for i in 0..4 {
+        let (s, c) = (eta[2] + TAU[i] * nu[2]).sin_cos();
+        dx += RK_W[i] * (c * nu[0] - s * nu[1]);
+        dy += RK_W[i] * (s * nu[0] + c * nu[1]);
+    }
+    [eta[0] + DT / 6.0 * dx, eta[1] + DT / 6.0 * dy, eta[2] + DT * nu[2]]
+}
+
+/// Adjoint of `step`: given lambda = dJ/d eta_next, add dJ/d eta into `l_eta` (in place: it
+/// starts as lambda) and return dJ/d nu.
+#[inline]
+fn step_adjoint(eta: &[f64; 3], nu: &[f64; 3], lam: &mut [f64; 3]) -> [f64; 3] {
+    let (mut cu, mut su) = (0.0, 0.0); // sums of w c_i and w s_i
+    let (mut dxr, mut dyr) = (0.0, 0.0); // d(dx)/dr, d(dy)/dr
+    let (mut dxp, mut dyp) = (0.0, 0.0); // d(dx)/dpsi, d(dy)/dpsi
+    for i in 0..4 {
+        let (s, c) = (eta[2] + TAU[i] * nu[2]).sin_cos();
+        let w = RK_W[i];
+        cu += w * c;
+        su += w * s;
+        let ddx = w * (-s * nu[0] - c * nu[1]);
+        let ddy = w * (c * nu[0] - s * nu[1]);
+        dxp += ddx;
+        dyp += ddy;
+        dxr += ddx * TAU[i];
+        dyr += ddy * TAU[i];
+    }
+    let h = DT / 6.0;
+    let (lx, ly, lp) = (lam[0], lam[1], lam[2]);
+    let g_nu = [
+        h * (lx * cu + ly * su),
+        h * (-lx * su + ly * cu),
+        h * (lx * dxr + ly * dyr) + lp * DT,
+    ];
+    lam[2] = lp + h * (lx * dxp + ly * dyp);
+    g_nu
+}
+
+/// Control cost of (nu, nu_prev); adds its gradients when `grad` is given.
+#[inline]
+fn control_cost(pr: &Params, nu: &[f64; 3], prev: &[f64; 3], grad: Option<(&mut [f64; 3], &mut [f64; 3])>) -> f64 {
+    let w = pr.w;
+    let r = &pr.p[OFF_NU_REF..OFF_NU_REF + 3];
+    let e = [nu[0] - r[0], nu[1] - r[1], nu[2] - r[2]];
+    let d = [nu[0] - prev[0], nu[1] - prev[1], nu[2] - prev[2]];
+    let wn = [w[W_NU_U], w[W_NU_V], w[W_NU_R]];
+    let wa = [w[W_ACC_U], w[W_ACC_V] + w[W_SWAY_ACC] / (DT * DT), w[W_ACC_R]];
+    let mut c = 0.0;
+    for i in 0..3 {
+        c += wn[i] * e[i] * e[i] + wa[i] * d[i] * d[i];
+    }
+    if let Some((g_nu, g_prev)) = grad {
+        for i in 0..3 {
+            g_nu[i] += 2.0 * wn[i] * e[i] + 2.0 * wa[i] * d[i];
+            g_prev[i] -= 2.0 * wa[i] * d[i];
+        }
+    }
+    c
+}
+
+/// Obstacle, boundary and moving terms at point q at time t; adds dJ/dq into g.
+#[inline]
+fn point_cost(pr: &Params, q: [f64; 2], t: f64, g: Option<&mut [f64; 2]>) -> f64 {
+    let p = pr.p;
+    let w = pr.w;
+    let mut gx = 0.0;
+    let mut gy = 0.0;
+    let want = g.is_some();
+    // boundary: sum_m [-h_m]_+^2, h = b - a.q
+    let mut jb = 0.0;
+    for m in 0..N_BOUNDARY {
+        if !pr.boundary_on[m] {
+            continue;
+        }
+        let row = &p[OFF_BOUNDARY + m * BOUNDARY_ROW..];
+        let v = row[0] * q[0] + row[1] * q[1] - row[2]; // -h
+        if v > 0.0 {
+            jb += v * v;
+            if want {
+                gx += w[W_BOUNDARY] * 2.0 * v * row[0];
+                gy += w[W_BOUNDARY] * 2.0 * v * row[1];
+            }
+        }
+    }
+    // static polygons: scale * prod_m [h_m]_+^2, zero unless q is inside every half-space
+    let mut jo = 0.0;
+    'slots: for n in 0..N_STATIC {
+        if !pr.static_on[n] {
+            continue;
+        }
+        let s = &p[OFF_STATIC + n * STATIC_SLOT..OFF_STATIC + (n + 1) * STATIC_SLOT];
+        let mut h = [0.0; HALFSPACES_PER_OBSTACLE];
+        for m in 0..HALFSPACES_PER_OBSTACLE {
+            let hm = s[3 * m + 2] - s[3 * m] * q[0] - s[3 * m + 1] * q[1];
+            if hm <= 0.0 {
+                continue 'slots;
+            }
+            h[m] = hm;
+        }
+        let on = s[STATIC_SLOT - 1];
+        let scale = s[3 * HALFSPACES_PER_OBSTACLE];
+        let mut prod = scale;
+        for m in 0..HALFSPACES_PER_OBSTACLE {
+            prod *= h[m] * h[m];
+        }
+        jo += on * prod;
+        if want {
+            // d prod / d q = sum_m prod * 2 / h_m * (-a_m), written without dividing by h_m
+            for m in 0..HALFSPACES_PER_OBSTACLE {
+                let mut others = scale;
+                for l in 0..HALFSPACES_PER_OBSTACLE {
+                    if l != m {
+                        others *= h[l] * h[l];
+                    }
+                }
+                let d = w[W_OBSTACLE] * on * others * 2.0 * h[m];
+                gx -= d * s[3 * m];
+                gy -= d * s[3 * m + 1];
+            }
+        }
+    }
+    // moving ellipses: [1 - (along/a)^2 - (across/b)^2]_+^2 around the predicted centre
+    let mut jd = 0.0;
+    for n in 0..N_MOVING {
+        if !pr.mov_on[n] {
+            continue;
+        }
+        let s = &p[OFF_MOVING + n * MOVING_SLOT..];
+        let [c, sn, ia2, ib2] = pr.mov_trig[n];
+        let dx = q[0] - (s[0] + t * s[2]);
+        let dy = q[1] - (s[1] + t * s[3]);
+        let along = c * dx + sn * dy;
+        let across = -sn * dx + c * dy;
+        let phi = 1.0 - along * along * ia2 - across * across * ib2;
+        if phi > 0.0 {
+            let on = s[7];
+            jd += on * phi * phi;
+            if want {
+                let k = w[W_MOVING] * on * 2.0 * phi;
+                let da = -2.0 * along * ia2;
+                let db = -2.0 * across * ib2;
+                gx += k * (da * c - db * sn);
+                gy += k * (da * sn + db * c);
+            }
+        }
+    }
+    if let Some(g) = g {
+        g[0] += gx;
+        g[1] += gy;
+    }
+    w[W_OBSTACLE] * jo + w[W_BOUNDARY] * jb + w[W_MOVING] * jd
+}
+
+/// Squared distance from q to the path window; adds its gradient (times `weight`) into g.
+#[inline]
+fn cross_track(pr: &Params, q: [f64; 2], weight: f64, g: Option<&mut [f64; 2]>) -> f64 {
+    let path = &pr.p[OFF_PATH..OFF_PATH + 2 * N_PATH];
+    let mut best = f64::INFINITY;
+    let mut best_grad = [0.0; 2];
+    for j in 0..N_PATH - 1 {
+        let (s0x, s0y) = (path[2 * j], path[2 * j + 1]);
+        let (sx, sy) = (path[2 * j + 2] - s0x, path[2 * j + 3] - s0y);
+        let den = sx * sx + sy * sy + EPS_SEG;
+        let raw = ((q[0] - s0x) * sx + (q[1] - s0y) * sy) / den;
+        let tt = raw.clamp(0.0, 1.0);
+        let dx = s0x + tt * sx - q[0];
+        let dy = s0y + tt * sy - q[1];
+        let dist = dx * dx + dy * dy;
+        if dist < best {
+            best = dist;
+            // d dist / dq = 2 d . (seg dt/dq - I); dt/dq = seg / den while unclipped
+            let interior = raw > 0.0 && raw < 1.0;
+            let ds = if interior { 2.0 * (dx * sx + dy * sy) / den } else { 0.0 };
+            best_grad = [ds * sx - 2.0 * dx, ds * sy - 2.0 * dy];
+        }
+    }
+    if let Some(g) = g {
+        g[0] += weight * best_grad[0];
+        g[1] += weight * best_grad[1];
+    }
+    weight * best
+}
+
+/// State cost at pose eta after step k (time k dt); adds dJ/d eta into g when given.
+#[inline]
+fn state_cost(pr: &Params, eta: &[f64; 3], k: usize, g: Option<&mut [f64; 3]>) -> f64 {
+    let t = k as f64 * DT;
+    let (s, c) = eta[2].sin_cos();
+    let (hx, hy) = (pr.off * c, pr.off * s);
+    let pts = [[eta[0] + hx, eta[1] + hy], [eta[0], eta[1]], [eta[0] - hx, eta[1] - hy]];
+    let sigma = [1.0, 0.0, -1.0];
+    match g {
+        None => {
+            let mut j = cross_track(pr, pts[1], pr.w[W_CTE], None);
+            for q in pts {
+                j += point_cost(pr, q, t, None);
+            }
+            j
+        }
+        Some(g) => {
+            let mut j = 0.0;
+            for (i, q) in pts.iter().enumerate() {
+                let mut gq = [0.0; 2];
+                if i == 1 {
+                    j += cross_track(pr, *q, pr.w[W_CTE], Some(&mut gq));
+                }
+                j += point_cost(pr, *q, t, Some(&mut gq));
+                g[0] += gq[0];
+                g[1] += gq[1];
+                // d q / d psi = sigma * off * (-sin, cos)
+                g[2] += sigma[i] * (-hy * gq[0] + hx * gq[1]);
+            }
+            j
+        }
+    }
+}
+
+#[inline]
+fn terminal_cost(pr: &Params, eta: &[f64; 3], g: Option<&mut [f64; 3]>) -> f64 {
+    let f = &pr.p[OFF_ETA_F..OFF_ETA_F + 3];
+    let (wp, wpsi) = (pr.w[W_TERMINAL_POS], pr.w[W_TERMINAL_PSI]);
+    let (dx, dy, dpsi) = (eta[0] - f[0], eta[1] - f[1], eta[2] - f[2]);
+    if let Some(g) = g {
+        g[0] += 2.0 * wp * dx;
+        g[1] += 2.0 * wp * dy;
+        g[2] += 2.0 * wpsi * dpsi.sin();
+    }
+    wp * (dx * dx + dy * dy) + wpsi * 2.0 * (1.0 - dpsi.cos())
+}
+
+fn eta0(p: &[f64]) -> [f64; 3] {
+    [p[OFF_ETA0], p[OFF_ETA0 + 1], p[OFF_ETA0 + 2]]
+}
+
+fn nu_prev(p: &[f64]) -> [f64; 3] {
+    [p[OFF_NU_PREV], p[OFF_NU_PREV + 1], p[OFF_NU_PREV + 2]]
+}
+
+/// J(z, p).
+pub fn cost(z: &[f64], p: &[f64]) -> f64 {
+    let pr = Params::new(p);
+    let mut eta = eta0(p);
+    let mut prev = nu_prev(p);
+    let mut j = 0.0;
+    for k in 0..HORIZON {
+        let nu = pr.nu(z, k);
+        j += control_cost(&pr, &nu, &prev, None);
+        eta = step(&eta, &nu);
+        j += state_cost(&pr, &eta, k + 1, None);
+        prev = nu;
+    }
+    j + terminal_cost(&pr, &eta, None)
+}
+
+/// J(z, p) and dJ/dz (into `grad`), by one forward rollout and one adjoint sweep.
+pub fn cost_and_gradient(z: &[f64], p: &[f64], grad: &mut [f64]) -> f64 {
+    let pr = Params::new(p);
+    let mut etas = [[0.0; 3]; HORIZON + 1];
+    let mut nus = [[0.0; 3]; HORIZON];
+    let mut g_eta = [[0.0; 3]; HORIZON + 1]; // partial dJ/d eta_k of the stage terms
+    let mut g_nu = [[0.0; 3]; HORIZON + 1]; // partial dJ/d nu_k (index k+1; slot 0 is nu_prev)
+    etas[0] = eta0(p);
+    let mut j = 0.0;
+    let mut prev = nu_prev(p);
+    for k in 0..HORIZON {
+        let nu = pr.nu(z, k);
+        nus[k] = nu;
+        let (head, tail) = g_nu.split_at_mut(k + 1);
+        j += control_cost(&pr, &nu, &prev, Some((&mut tail[0], &mut head[k])));
+        etas[k + 1] = step(&etas[k], &nu);
+        j += state_cost(&pr, &etas[k + 1], k + 1, Some(&mut g_eta[k + 1]));
+        prev = nu;
+    }
+    j += terminal_cost(&pr, &etas[HORIZON], Some(&mut g_eta[HORIZON]));
+    // adjoint sweep: lam = dJ/d eta_{k+1} (total)
+    let mut lam = g_eta[HORIZON];
+    for k in (0..HORIZON).rev() {
+        let gn = step_adjoint(&etas[k], &nus[k], &mut lam);
+        for i in 0..3 {
+            grad[3 * k + i] = pr.span[i] * (g_nu[k + 1][i] + gn[i]);
+        }
+        for i in 0..3 {
+            lam[i] += g_eta[k][i];
+        }
+    }
+    j
+}
