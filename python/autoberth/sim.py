@@ -33,3 +33,76 @@ class RunResult:
     padded_boundary: np.ndarray
     predictions: list[np.ndarray] = field(default_factory=list)  # (N+1, 3) predicted poses per step
     reason: str = ""  # why the run ended: "docked", "time limit", "contact", ...
+
+
+def docked(scenario: Scenario, eta, nu, speed: float, yaw_rate: float) -> bool:
+    """Within the berth's tolerances and (nearly) stopped."""
+    g = scenario.goal
+    err = float(np.hypot(eta[0] - g.pose[0], eta[1] - g.pose[1]))
+    dpsi = abs((eta[2] - g.pose[2] + np.pi) % (2 * np.pi) - np.pi)
+    return (err <= g.position_tolerance and dpsi <= g.heading_tolerance
+            and float(np.hypot(nu[0], nu[1])) <= speed and abs(nu[2]) <= yaw_rate)
+
+
+def run(scenario: Scenario, solver_name: str = "panoc", config=None, *, solver=None,
+        record_predictions: bool = False, progress=None, on_step=None) -> RunResult:
+    """Dock ``scenario`` in closed loop and return the run.
+
+    Parameters
+    ----------
+    solver_name : a name from ``autoberth.solvers.SOLVER_NAMES`` (ignored when ``solver`` given).
+    config : ``autoberth.mpc.MpcConfig``.
+    progress : optional callable(t, time_limit) for progress bars.
+    on_step : optional callable(k, eta, StepResult), e.g. the benchmark's paired solves.
+    """
+    from . import geometry
+    from .metrics import traffic_ellipse
+    from .mpc import Controller, MpcConfig
+    from .plants import KinematicPlant
+    from .solvers import make_solver
+
+    config = config or MpcConfig()
+    sizes = config.sizes
+    if solver is None:
+        solver = make_solver(solver_name, sizes)
+    ctrl = Controller(scenario, solver, config)
+    plant = KinematicPlant(sizes.dt)
+    v = scenario.vessel
+    eta = np.asarray(scenario.start, float)
+    nu_prev = np.zeros(3)
+    ts, etas, nus, solve_ms, status, preds = [0.0], [eta], [], [], [], []
+    reason = "time limit"
+    is_docked = False
+    n_steps = int(np.ceil(scenario.goal.time_limit / sizes.dt))
+    for k in range(n_steps):
+        t = k * sizes.dt
+        res = ctrl.step(eta, nu_prev, t, scenario.traffic)
+        solve_ms.append(res.outcome.solve_ms)
+        status.append(res.outcome.status)
+        if record_predictions:
+            preds.append(ctrl.predicted_poses(eta, res.plan))
+        if on_step is not None:
+            on_step(k, eta, res)
+        eta = plant.step(eta, res.nu, sizes.dt)
+        nu_prev = res.nu
+        nus.append(res.nu)
+        ts.append(t + sizes.dt)
+        etas.append(eta)
+        if progress is not None:
+            progress(t + sizes.dt, scenario.goal.time_limit)
+        hull = geometry.hull_polygon(eta, v.length, v.beam)
+        ellipses = [traffic_ellipse(tr, t + sizes.dt) for tr in scenario.traffic]
+        if geometry.clearance(hull, scenario.harbor, ellipses) <= 0.0:
+            reason = "contact"
+            break
+        if docked(scenario, eta, res.nu, config.docked_speed, config.docked_yaw_rate):
+            reason, is_docked = "docked", True
+            break
+    nus.append(np.zeros(3))
+    return RunResult(
+        scenario=scenario, solver=getattr(solver, "name", solver_name), plant=plant.name,
+        dt=sizes.dt, t=np.array(ts), eta=np.array(etas), nu=np.array(nus),
+        solve_ms=np.array(solve_ms), solver_status=status, solver_failures=ctrl.failures,
+        fallbacks=dict(ctrl.fallbacks), docked=is_docked, path=ctrl.path,
+        padded_obstacles=list(ctrl.pmap.obstacles), padded_boundary=ctrl.pmap.boundary,
+        predictions=preds, reason=reason)

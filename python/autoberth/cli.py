@@ -1,0 +1,132 @@
+"""autoberth command line: dock | bench | plan.
+
+Every user error ends in one line on stderr and a non-zero exit status, never a traceback:
+exit 1 = ran but did not dock (or made contact), exit 2 = bad input or no path.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+EXIT_NOT_DOCKED = 1
+EXIT_BAD_INPUT = 2
+
+
+class CliError(Exception):
+    """A user-facing error: printed as one line, exit status EXIT_BAD_INPUT."""
+
+
+def _load(path: str):
+    from .scenario import ScenarioError, load_scenario
+
+    try:
+        return load_scenario(path)
+    except ScenarioError as exc:
+        raise CliError(str(exc)) from None
+
+
+def _progress():
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    return Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+                    TextColumn("{task.completed:.0f}/{task.total:.0f} s simulated"),
+                    TimeRemainingColumn(), transient=True, disable=not sys.stderr.isatty())
+
+
+def cmd_dock(args) -> int:
+    from . import sim
+    from .outputs import write_outputs
+    from .planner import PlanningError
+    from .solvers import SOLVER_NAMES
+
+    if args.solver not in SOLVER_NAMES:
+        raise CliError(f"--solver: unknown solver {args.solver!r}; choose one of {', '.join(SOLVER_NAMES)}")
+    scenario = _load(args.scenario)
+    with _progress() as bar:
+        task = bar.add_task(f"docking {scenario.name}", total=scenario.goal.time_limit)
+        try:
+            run = sim.run(scenario, args.solver, record_predictions=args.animate,
+                          progress=lambda t, total: bar.update(task, completed=t))
+        except PlanningError as exc:
+            raise CliError(f"{args.scenario}: {exc}") from None
+    m = write_outputs(run, args.out, animate=args.animate)
+    sm = m["solve_ms"]
+    print(f"{scenario.name}: {'DOCKED' if m['docked'] else 'NOT DOCKED'} ({m['reason']}) with {m['solver']}"
+          f" in {m['time_to_dock_s'] if m['docked'] else run.t[-1]:.1f} s;"
+          f" final error {m['final_position_error_m']:.3f} m / {m['final_heading_error_deg']:.2f} deg;"
+          f" min clearance {m['min_clearance_m']:.2f} m;"
+          f" solve median {sm['median']:.2f} ms, p95 {sm['p95']:.2f} ms, max {sm['max']:.2f} ms;"
+          f" {m['solver_failures']} solver failures; outputs in {args.out}")
+    if m["collision"]:
+        print(f"{scenario.name}: hull contact (min clearance {m['min_clearance_m']:.3f} m)", file=sys.stderr)
+        return EXIT_NOT_DOCKED
+    if not m["docked"]:
+        print(f"{scenario.name}: not docked: {m['reason']}", file=sys.stderr)
+        return EXIT_NOT_DOCKED
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from .bench import run_bench
+
+    scenarios = [_load(s) for s in args.scenarios]
+    solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
+    return run_bench(scenarios, solvers, horizons=args.horizon, out=Path(args.out),
+                     closed_loop=not args.no_closed_loop)
+
+
+def cmd_plan(args) -> int:
+    from . import planner
+
+    scenario = _load(args.scenario)
+    pmap = planner.padded_map(scenario.harbor, scenario.vessel)
+    try:
+        path = planner.plan_path(pmap, scenario.start[:2], scenario.goal.pose[:2])
+    except planner.PlanningError as exc:
+        raise CliError(f"{args.scenario}: {exc}") from None
+    length = planner.PathTracker(path).length
+    print(f"{scenario.name}: path of {len(path)} points, {length:.1f} m")
+    for x, y in path:
+        print(f"  {x:9.2f} {y:9.2f}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="autoberth", description="Dock a boat by itself.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    d = sub.add_parser("dock", help="dock one scenario in closed loop and write its outputs")
+    d.add_argument("scenario", help="scenario TOML file")
+    d.add_argument("--out", default="out", help="output folder (default: out)")
+    d.add_argument("--solver", default="panoc", help="panoc (default), panoc-casadi, ipopt-ss, ipopt-ms, fatrop")
+    d.add_argument("--animate", action="store_true", help="also write run.gif")
+    d.set_defaults(func=cmd_dock)
+    b = sub.add_parser("bench", help="paired solver benchmark on the same problems")
+    b.add_argument("scenarios", nargs="+", help="scenario TOML files")
+    b.add_argument("--solvers", default="panoc,ipopt-ss,ipopt-ms,fatrop")
+    b.add_argument("--horizon", type=int, nargs="+", default=[40], help="horizon lengths N")
+    b.add_argument("--out", default="bench-out")
+    b.add_argument("--no-closed-loop", action="store_true", help="skip the closed loops driven by each baseline")
+    b.set_defaults(func=cmd_bench)
+    p = sub.add_parser("plan", help="print the planned path of a scenario")
+    p.add_argument("scenario")
+    p.set_defaults(func=cmd_plan)
+    return ap
+
+
+def main(argv=None) -> int:
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except CliError as exc:
+        print(f"autoberth: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("autoberth: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

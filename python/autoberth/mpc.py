@@ -1,0 +1,324 @@
+"""The receding-horizon controller: culling, path window, parameters, warm start, fallbacks."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from . import geometry, planner
+from .ocp import NU, WEIGHT_NAMES, Formulation, Sizes, weights_vector
+from .scenario import Scenario, Traffic
+from .solvers.base import SolveOutcome, Solver
+
+# Tuned on the shipped scenarios (kinematic plant, default sizes); see README "Tuning".
+DEFAULT_WEIGHTS = MappingProxyType({
+    "obstacle": 300.0,  # Q_O, on the size-normalised polygon term (~ depth^2)
+    "boundary": 300.0,  # Q_B, per m^2 outside the padded boundary
+    "moving": 1000.0,  # Q_D, the ellipse term is 1 at the centre
+    "cte": 0.5,  # Q_CTE, per m^2 off the path
+    "nu_u": 0.5, "nu_v": 4.0, "nu_r": 4.0,  # Q_nu, pull towards the cruise reference
+    "acc_u": 4.0, "acc_v": 4.0, "acc_r": 40.0,  # Q_A, per (step change)^2
+    "sway_acc": 0.05,  # Q_V, per (m/s^2)^2 of sway acceleration
+    "terminal_pos": 20.0,  # Q_N, per m^2
+    "terminal_psi": 200.0,  # Q_psi, on 2(1 - cos dpsi), at the berth
+})
+
+
+@dataclass(frozen=True)
+class MpcConfig:
+    """Controller settings (the solver's own settings live with the solver)."""
+
+    sizes: Sizes = field(default_factory=Sizes)
+    weights: Mapping[str, float] = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
+    transit_psi_weight: float = 5.0  # Q_psi while transiting, towards the path direction
+    final_approach: float = 2.0  # horizons' worth of cruise distance in which the berth heading rules
+    docked_speed: float = 0.2  # m/s: docked only when also slower than this
+    docked_yaw_rate: float = 0.05  # rad/s
+    reach_margin: float = 10.0  # m beyond the horizon's reach that obstacles stay in their slots
+    stop_decel: tuple[float, float, float] = (0.4, 0.25, 0.15)  # m/s^2, m/s^2, rad/s^2
+
+    def __post_init__(self) -> None:
+        unknown = set(self.weights) - set(WEIGHT_NAMES)
+        if unknown:
+            raise ValueError(f"unknown MPC weights: {sorted(unknown)}")
+        for name, value in self.weights.items():
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"MPC weight {name!r} must be a finite number >= 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class StepResult:
+    nu: np.ndarray  # (3,) command applied over the next step
+    plan: np.ndarray  # (N, 3) the plan the command came from
+    outcome: SolveOutcome
+    fallback: str | None  # None, "kept_warm_start", "shifted_plan" or "controlled_stop"
+    params: np.ndarray  # the parameter vector of this step (for benchmarks and replay)
+    warm: np.ndarray  # (N, 3) the warm start handed to the solver
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+class StaticSlots:
+    """Padded static obstacles in solver-slot form, built once per map."""
+
+    def __init__(self, polygons: Sequence[np.ndarray]):
+        rows, scales, centres = [], [], []
+        for poly in polygons:
+            a, b = geometry.halfspaces(poly)
+            if len(b) == 3:  # triangles repeat one edge (4 half-spaces per slot)
+                a, b = np.vstack([a, a[:1]]), np.concatenate([b, b[:1]])
+            if len(b) != 4:
+                raise ValueError(f"MPC obstacle slots take 3 or 4 edges, got {len(b)}")
+            c = np.mean(np.asarray(poly, float), axis=0)
+            h = b - a @ c
+            # Normalise so the term is depth^2 at the centroid (formulation.md: raw products of
+            # squared hinges carry the far edges' distances, ~3e8 x depth^2 for a long pier).
+            scales.append(float(np.min(h) ** 2 / np.prod(h ** 2)))
+            rows.append(np.column_stack([a, b]))
+            centres.append(c)
+        self.rows = np.array(rows).reshape(-1, 4, 3)  # (n, 4, [a_x, a_y, b])
+        self.scales = np.array(scales)
+        self.polygons = [np.asarray(p, float) for p in polygons]
+
+    def distance_bound(self, q) -> np.ndarray:
+        """A lower bound on the distance from q to each polygon (<= 0 inside)."""
+        if len(self.rows) == 0:
+            return np.zeros(0)
+        a, b = self.rows[..., :2], self.rows[..., 2]
+        return np.max(np.einsum("nmk,k->nm", a, np.asarray(q, float)) - b, axis=1)
+
+    def slots(self, idx: Sequence[int], n_slots: int) -> np.ndarray:
+        out = np.zeros((n_slots, 14))
+        for j, i in enumerate(idx[:n_slots]):
+            out[j, :12] = self.rows[i].ravel()
+            out[j, 12] = self.scales[i]
+            out[j, 13] = 1.0
+        return out
+
+
+class Controller:
+    """NMPC docking controller for one scenario.
+
+    Each call to :meth:`step` culls obstacles to the nearest slots, takes the path window ahead,
+    fills the parameters, solves warm-started from the shifted previous plan and returns the
+    first command, falling back to the shifted plan or a controlled stop if the solve is unusable.
+    """
+
+    def __init__(self, scenario: Scenario, solver: Solver, config: MpcConfig | None = None,
+                 path: np.ndarray | None = None):
+        self.scenario = scenario
+        self.solver = solver
+        self.config = config or MpcConfig()
+        self.form = Formulation(self.config.sizes)
+        self.layout = self.form.layout
+        v = scenario.vessel
+        self.nu_min, self.nu_max = v.nu_min, v.nu_max
+        self.radius = geometry.hull_radius(v.length, v.beam)
+        self.padding = self.radius + scenario.harbor.safety_margin
+        self.pmap = planner.padded_map(scenario.harbor, v)
+        if path is None:
+            path = planner.plan_path(self.pmap, scenario.start[:2], scenario.goal.pose[:2])
+        self.path = np.asarray(path, float)
+        self.tracker = planner.PathTracker(self.path)
+        self.s = 0.0
+        self.mpc_obstacles = self._mpc_obstacles()
+        self.static = StaticSlots(self.mpc_obstacles)
+        self.boundary_rows = self._boundary_rows()
+        s = self.config.sizes
+        self.horizon_time = s.horizon * s.dt
+        self.lookahead = max(v.cruise_speed * self.horizon_time, 2.0)
+        self.reach = max(abs(v.surge[0]), abs(v.surge[1])) * self.horizon_time + v.length / 2
+        self.weights = weights_vector(**{**DEFAULT_WEIGHTS, **self.config.weights})
+        self.approach = self.config.final_approach * self.lookahead
+        # A berth entered stern first: the goal heading opposes the path's last leg. A slip has
+        # no room to turn in, so the boat first stops at a staging pose on the path, one hull
+        # length before the last leg, already turned to the berth heading; then it backs in.
+        # approach direction over the last hull length (the snap leg into the berth is short)
+        d = self.path[-1] - self.tracker.point_at(max(self.tracker.length - v.length, 0.0))
+        end_heading = math.atan2(d[1], d[0])
+        self.astern = math.cos(scenario.goal.pose[2] - end_heading) < -0.5
+        self.staged = not self.astern
+        self.s_stage = self.tracker.length
+        if self.astern:
+            legs = np.linalg.norm(np.diff(self.path, axis=0), axis=1)
+            tail = float(np.sum(legs[-2:]))
+            self.s_stage = max(self.tracker.length - tail - v.length, 0.0)
+        self.plan: np.ndarray | None = None
+        self.plan_age = 0
+        self.fallbacks = {"kept_warm_start": 0, "shifted_plan": 0, "controlled_stop": 0}
+        self.failures = 0
+
+    # -- map ----------------------------------------------------------------------------------
+    def _mpc_obstacles(self) -> list[np.ndarray]:
+        """Obstacles padded for the MPC's three circles.
+
+        The berth lies inside the full padding (the hull is about 1 m from the pier, the circles
+        reach R > B/2 sideways), so an obstacle near the goal is padded only as far as the goal's
+        reference points allow; the real-hull clearance is what metrics check.
+        """
+        goal_pts = geometry.reference_points(self.scenario.goal.pose, self.scenario.vessel.length)
+        out = []
+        for obs in self.scenario.harbor.obstacles:
+            poly = np.asarray(obs, float)
+            from shapely.geometry import Point, Polygon
+            shape = Polygon(poly)
+            d = min(shape.distance(Point(*q)) for q in goal_pts)
+            pad = min(self.padding, max(d - 0.05, 0.0))
+            out.append(geometry.pad_convex(poly, pad) if pad > 0 else geometry.orient_ccw(poly))
+        return out
+
+    def _boundary_rows(self) -> np.ndarray:
+        a, b = geometry.halfspaces(self.pmap.boundary)
+        return np.column_stack([a, b, np.ones(len(b))])
+
+    # -- parameters ---------------------------------------------------------------------------
+    def _targets(self, eta: np.ndarray):
+        v = self.scenario.vessel
+        goal = np.asarray(self.scenario.goal.pose, float)
+        if not self.staged:
+            stage_xy = self.tracker.point_at(self.s_stage)
+            err = float(np.hypot(*(eta[:2] - stage_xy)))
+            if err < 2.0 and abs(_wrap(eta[2] - goal[2])) < math.radians(20):
+                self.staged = True
+        s_end = self.tracker.length if self.staged else self.s_stage
+        end_xy = goal[:2] if self.staged else self.tracker.point_at(self.s_stage)
+        remaining = max(s_end - self.s, 0.0)
+        w = dict(zip(WEIGHT_NAMES, self.weights))
+        xy = self.tracker.point_at(self.s + self.lookahead) if remaining > self.lookahead else end_xy
+        if remaining <= self.approach or (self.astern and self.staged):
+            psi_f = goal[2]  # the berth heading ramps in over the final approach
+        else:
+            psi_f = self.tracker.heading_at(self.s + self.lookahead)
+        alpha = float(np.clip((self.approach - remaining) / (self.approach - self.lookahead + 1e-9), 0.0, 1.0))
+        if self.astern and self.staged:
+            alpha = 1.0
+        # keep psi_f within pi of the current heading so 2(1 - cos) and the solver agree
+        psi_f = eta[2] + _wrap(psi_f - eta[2])
+        w["terminal_psi"] = self.config.transit_psi_weight + alpha * (
+            w["terminal_psi"] - self.config.transit_psi_weight)
+        ref_u = v.cruise_speed * float(np.clip(remaining / self.lookahead, 0.0, 1.0))
+        if self.astern and self.staged:
+            ref_u = -min(ref_u, abs(v.surge[0]))
+        return np.array([xy[0], xy[1], psi_f]), np.array([ref_u, 0.0, 0.0]), weights_vector(**w)
+
+    def _boundary(self, q: np.ndarray) -> np.ndarray:
+        n = self.config.sizes.n_boundary
+        rows = self.boundary_rows
+        if len(rows) > n:  # keep the edges nearest the boat
+            h = rows[:, 2] - rows[:, :2] @ q
+            rows = rows[np.argsort(h)[:n]]
+        out = np.zeros((n, 4))
+        out[: len(rows)] = rows
+        return out
+
+    def _moving(self, eta: np.ndarray, nu: np.ndarray, t: float, traffic: Sequence[Traffic]):
+        s = self.config.sizes
+        out = np.zeros((s.n_moving, 8))
+        out[:, 4:6] = 1.0  # off slots: unit axes keep the CasADi expression finite
+        if not traffic:
+            return out
+        ks = np.arange(s.horizon + 1) * s.dt
+        c, sn = math.cos(eta[2]), math.sin(eta[2])
+        vel = np.array([c * nu[0] - sn * nu[1], sn * nu[0] + c * nu[1]])
+        boat = eta[:2] + ks[:, None] * vel
+        ranked = []
+        for i, tr in enumerate(traffic):
+            a, b = geometry.inflate_ellipse_axes(tr.semi_axes, self.padding)
+            centre = tr.center_at(t)
+            track = centre + ks[:, None] * np.asarray(tr.velocity)
+            approach = float(np.min(np.linalg.norm(boat - track, axis=1))) - max(a, b)
+            if approach < self.reach:
+                ranked.append((approach, i, centre, a, b))
+        ranked.sort(key=lambda r: r[0])
+        for j, (_, i, centre, a, b) in enumerate(ranked[: s.n_moving]):
+            tr = traffic[i]
+            out[j] = [centre[0], centre[1], tr.velocity[0], tr.velocity[1], a, b, tr.heading, 1.0]
+        return out
+
+    def parameters(self, eta, nu_prev, t: float, traffic: Sequence[Traffic] = ()) -> np.ndarray:
+        eta = np.asarray(eta, float)
+        s = self.config.sizes
+        self.s = self.tracker.project(eta[:2], s_hint=self.s)
+        eta_f, nu_ref, weights = self._targets(eta)
+        near = self.static.distance_bound(eta[:2])
+        order = [i for i in np.argsort(near) if near[i] <= self.reach + self.config.reach_margin]
+        spacing = max(self.lookahead * 1.5 / (s.n_path - 1), 0.5)
+        return self.layout.pack(
+            eta0=eta, nu_prev=nu_prev, eta_f=eta_f, nu_ref=nu_ref, nu_min=self.nu_min,
+            nu_max=self.nu_max, weights=weights, ref_offset=self.scenario.vessel.length / 3,
+            boundary=self._boundary(eta[:2]), static=self.static.slots(order, s.n_static),
+            moving=self._moving(eta, nu_prev, t, traffic),
+            path=self.tracker.window(self.s, s.n_path, spacing))
+
+    # -- one step -----------------------------------------------------------------------------
+    def _shifted(self) -> np.ndarray | None:
+        if self.plan is None or self.plan_age >= self.config.sizes.horizon - 1:
+            return None
+        shifted = np.vstack([self.plan[1:], self.plan[-1:]])
+        return shifted
+
+    def _usable(self, nu: np.ndarray) -> bool:
+        return (nu.shape == (self.config.sizes.horizon, NU) and bool(np.all(np.isfinite(nu)))
+                and bool(np.all(nu >= self.nu_min - 1e-6)) and bool(np.all(nu <= self.nu_max + 1e-6)))
+
+    def _judge(self, p: np.ndarray, nu: np.ndarray) -> float:
+        cost = getattr(self.solver, "cost", None)
+        if cost is not None:
+            return float(cost(p, nu))
+        return float(self.form.cost_function(nu.ravel(), p))
+
+    def controlled_stop(self, nu_prev: np.ndarray) -> np.ndarray:
+        """Slow towards zero within the deceleration limits, one step."""
+        dv = np.asarray(self.config.stop_decel) * self.config.sizes.dt
+        return np.clip(np.sign(nu_prev) * np.maximum(np.abs(nu_prev) - dv, 0.0), self.nu_min, self.nu_max)
+
+    def step(self, eta, nu_prev, t: float, traffic: Sequence[Traffic] = ()) -> StepResult:
+        nu_prev = np.asarray(nu_prev, float)
+        p = self.parameters(eta, nu_prev, t, traffic)
+        shifted = self._shifted()
+        warm = shifted if shifted is not None else np.tile(np.clip(nu_prev, self.nu_min, self.nu_max),
+                                                            (self.config.sizes.horizon, 1))
+        try:
+            outcome = self.solver.solve(p, warm)
+        except Exception as exc:  # a backend error is a failed step, never a crash of the loop
+            outcome = SolveOutcome(nu=warm, cost=float("nan"), status=f"error: {exc}",
+                                   iterations=0, solve_ms=float("nan"))
+        fallback = None
+        if self._usable(outcome.nu) and np.isfinite(outcome.cost):
+            plan = np.clip(outcome.nu, self.nu_min, self.nu_max)
+            if shifted is not None and not outcome.converged:
+                # a capped or unlucky solve can end far above its warm start: keep the better
+                if self._judge(p, shifted) < self._judge(p, plan):
+                    plan, fallback = shifted, "kept_warm_start"
+            self.plan, self.plan_age = plan, 0
+        else:
+            self.failures += 1
+            if shifted is not None:
+                self.plan, self.plan_age, fallback = shifted, self.plan_age + 1, "shifted_plan"
+            else:
+                stop = self.controlled_stop(nu_prev)
+                self.plan, self.plan_age = np.tile(stop, (self.config.sizes.horizon, 1)), 0
+                fallback = "controlled_stop"
+        if fallback:
+            self.fallbacks[fallback] += 1
+        nu = np.clip(self.plan[0], self.nu_min, self.nu_max)
+        if not np.all(np.isfinite(nu)):  # never send a non-finite command
+            nu = self.controlled_stop(np.nan_to_num(nu_prev))
+        return StepResult(nu=nu, plan=self.plan, outcome=outcome, fallback=fallback, params=p, warm=warm)
+
+    def predicted_poses(self, eta, plan: np.ndarray) -> np.ndarray:
+        """(N+1, 3) poses of a plan from eta (for plots)."""
+        out = np.asarray(self._rollout(np.asarray(eta, float), plan.T))
+        return np.vstack([np.asarray(eta, float), out.T])
+
+    @property
+    def _rollout(self):
+        f = getattr(self, "_rollout_fn", None)
+        if f is None:
+            f = self._rollout_fn = self.form.step.mapaccum("rollout", self.config.sizes.horizon)
+        return f

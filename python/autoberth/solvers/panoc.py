@@ -1,0 +1,70 @@
+"""The generated PANOC solver (Rust, through pyo3), on the scaled decision vector z in [0, 1]."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..ocp import NU, Formulation, Sizes
+from .base import SolveOutcome
+
+
+def _extension():
+    try:
+        from .. import _solver
+    except ImportError as exc:  # pragma: no cover - only without a build
+        raise RuntimeError("the compiled solver autoberth._solver is missing: run ./build.sh") from exc
+    return _solver
+
+
+def compiled_sizes() -> Sizes:
+    """The sizes the compiled extension was generated for."""
+    ext = _extension()
+    return Sizes(**ext.SIZES) if hasattr(ext, "SIZES") else Sizes()
+
+
+class PanocSolver:
+    """PANOC from optimization_engine on the docking cost.
+
+    Parameters
+    ----------
+    backend : "native" evaluates the hand-written cost and adjoint gradient (fast, skips dead
+        terms); "casadi" the C code opengen generated from the same CasADi formulation.
+    tolerance, lbfgs_memory, max_iterations, max_duration_ms : PANOC settings (run time).
+    """
+
+    def __init__(self, sizes: Sizes | None = None, *, backend: str = "native", tolerance: float = 1e-5,
+                 lbfgs_memory: int = 10, max_iterations: int = 500,
+                 max_duration_ms: float | None = None):
+        ext = _extension()
+        self.form = Formulation(sizes or Sizes())
+        if self.form.layout.size != ext.N_PARAMETERS or self.form.sizes.n_decision != ext.N_DECISION:
+            raise RuntimeError(
+                f"the compiled solver has {ext.N_PARAMETERS} parameters and {ext.N_DECISION} decision "
+                f"variables, but sizes {self.form.sizes.tag()} need {self.form.layout.size} and "
+                f"{self.form.sizes.n_decision}: run ./build.sh to regenerate it")
+        self._solver = ext.Solver(tolerance=tolerance, lbfgs_memory=lbfgs_memory,
+                                  max_iterations=max_iterations, max_duration_ms=max_duration_ms,
+                                  backend=backend)
+        self.name = "panoc" if backend == "native" else "panoc-casadi"
+
+    def _z(self, nu: np.ndarray, p: np.ndarray) -> np.ndarray:
+        return self.form.scale(nu, p)
+
+    def _nu(self, z: np.ndarray, p: np.ndarray) -> np.ndarray:
+        lay = self.form.layout
+        lo, hi = p[lay["nu_min"]], p[lay["nu_max"]]
+        return (lo + (hi - lo) * np.asarray(z).reshape(-1, NU))
+
+    def solve(self, p: np.ndarray, nu_warm: np.ndarray) -> SolveOutcome:
+        p = np.ascontiguousarray(p, dtype=float)
+        z0 = np.ascontiguousarray(self._z(nu_warm, p))
+        c0 = time.process_time()
+        r = self._solver.solve(p, z0)
+        cpu = (time.process_time() - c0) * 1000.0
+        return SolveOutcome(nu=self._nu(r.z, p), cost=float(r.cost), status=r.status,
+                            iterations=int(r.iterations), solve_ms=float(r.solve_time_ms), cpu_ms=cpu)
+
+    def cost(self, p: np.ndarray, nu: np.ndarray) -> float:
+        p = np.ascontiguousarray(p, dtype=float)
+        return float(self._solver.cost(np.ascontiguousarray(self._z(nu, p)), p))
