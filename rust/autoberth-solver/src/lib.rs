@@ -429,5 +429,13 @@ fn _solver(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(build_profile, m)?)?;
     m.add("N_DECISION", NZ)?;
     m.add("N_PARAMETERS", NP)?;
+    let sizes = pyo3::types::PyDict::new(m.py());
+    sizes.set_item("horizon", native::HORIZON)?;
+    sizes.set_item("dt", native::DT)?;
+    sizes.set_item("n_static", native::N_STATIC)?;
+    sizes.set_item("n_moving", native::N_MOVING)?;
+    sizes.set_item("n_path", native::N_PATH)?;
+    sizes.set_item("n_boundary", native::N_BOUNDARY)?;
+    m.add("SIZES", sizes)?;
     Ok(())
 }
