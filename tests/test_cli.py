@@ -1,0 +1,86 @@
+"""The CLI writes the output contract and exits with the documented codes."""
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def autoberth(*args, cwd=ROOT):
+    return subprocess.run([sys.executable, "-m", "autoberth.cli", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=600)
+
+
+def test_dock_small_writes_the_contract(tmp_path):
+    r = autoberth("dock", "scenarios/small.toml", "--out", str(tmp_path), "--animate")
+    assert r.returncode == 0, r.stderr
+    assert "DOCKED" in r.stdout
+    with open(tmp_path / "trajectory.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == ["t", "x", "y", "psi", "u", "v", "r"]
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    for key in ["scenario", "solver", "plant", "docked", "collision", "final_position_error_m",
+                "final_heading_error_deg", "time_to_dock_s", "min_clearance_m", "path_length_m",
+                "solve_ms", "solver_failures", "steps"]:
+        assert key in m
+    assert m["docked"] is True and m["solver"] == "panoc" and m["plant"] == "kinematic"
+    assert len(rows) - 1 == m["steps"] + 1
+    assert (tmp_path / "run.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (tmp_path / "run.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+
+
+def _one_error_line(r):
+    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, r.stderr
+    assert "Traceback" not in r.stderr and "panicked" not in r.stderr
+    return lines[0]
+
+
+@pytest.mark.parametrize("doc, expect", [
+    (None, "file not found"),
+    ("name = 'x'\n[harbor\n", "line"),
+    ("name = 'x'\nvesel = {}\n", "unknown key 'vesel'"),
+    ("name = 'x'\n[start]\npose = [1, 1, 0]\n[goal]\npose = [5, 5, 0]\n", "harbor"),
+    ("name='x'\n[harbor]\nboundary=[[0,0],[100,0],[100,100],[0,100]]\n"
+     "obstacles=[[[40,40],[60,60],[60,40],[40,60]]]\n[start]\npose=[10,10,0]\n[goal]\npose=[90,90,0]\n",
+     "cross"),
+    ("name='x'\n[harbor]\nboundary=[[0,0],[100,0],[100,0],[100,100],[0,100]]\n"
+     "[start]\npose=[10,10,0]\n[goal]\npose=[90,90,0]\n", "repeats"),
+    ("name='x'\n[harbor]\nboundary=[[0,0],[100,0],[100,100],[0,100]]\n"
+     "obstacles=[[[5,5],[20,5],[20,20],[5,20]]]\n[start]\npose=[10,10,0]\n[goal]\npose=[90,90,0]\n",
+     "start.pose"),
+])
+def test_bad_input_gets_one_clear_line(tmp_path, doc, expect):
+    f = tmp_path / "bad.toml"
+    if doc is not None:
+        f.write_text(doc)
+    line = _one_error_line(autoberth("dock", str(f), "--out", str(tmp_path / "o")))
+    assert expect in line and "bad.toml" in line
+    assert not (tmp_path / "o").exists()
+
+
+def test_unreachable_goal_is_a_clear_error(tmp_path):
+    # the berth sits in a pocket closed by two piers and the boundary
+    f = tmp_path / "enclosed.toml"
+    f.write_text(
+        "name='enclosed'\n[harbor]\nboundary=[[0,0],[120,0],[120,80],[0,80]]\n"
+        "obstacles=[[[60,30],[64,30],[64,80],[60,80]], [[60,26],[120,26],[120,30],[60,30]]]\n"
+        "[start]\npose=[20,20,0]\n[goal]\npose=[90,55,0]\n")
+    line = _one_error_line(autoberth("dock", str(f), "--out", str(tmp_path / "o")))
+    assert "enclosed.toml" in line and "path" in line
+
+
+def test_unknown_solver_is_a_clear_error(tmp_path):
+    line = _one_error_line(autoberth("dock", "scenarios/small.toml", "--solver", "snopt",
+                                     "--out", str(tmp_path)))
+    assert "snopt" in line
+
+
+def test_plan_prints_the_path():
+    r = autoberth("plan", "scenarios/small.toml")
+    assert r.returncode == 0 and "path of" in r.stdout
