@@ -158,10 +158,11 @@ fn point_cost(pr: &Params, q: [f64; 2], t: f64, g: Option<&mut [f64; 2]>) -> f64
         let row = &p[OFF_BOUNDARY + m * BOUNDARY_ROW..];
         let v = row[0] * q[0] + row[1] * q[1] - row[2]; // -h
         if v > 0.0 {
-            jb += v * v;
+            let on = row[3];
+            jb += on * v * v;
             if want {
-                gx += w[W_BOUNDARY] * 2.0 * v * row[0];
-                gy += w[W_BOUNDARY] * 2.0 * v * row[1];
+                gx += w[W_BOUNDARY] * on * 2.0 * v * row[0];
+                gy += w[W_BOUNDARY] * on * 2.0 * v * row[1];
             }
         }
     }

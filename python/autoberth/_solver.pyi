@@ -1,0 +1,98 @@
+"""Typed stub for the compiled extension ``autoberth._solver`` (rust/autoberth-solver/src/lib.rs).
+
+Hand-written: keep it in step with the ``#[pyclass]``/``#[pyfunction]`` items of lib.rs.
+Arrays are 1-D, C-contiguous float64; anything else raises TypeError (wrong dtype or number of
+dimensions) or ValueError (not contiguous, wrong length, non-finite entry).
+"""
+from typing import Final, Literal, TypedDict, final
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["Solver", "SolveResult", "build_profile", "N_DECISION", "N_PARAMETERS", "SIZES"]
+
+_BackendName = Literal["native", "casadi"]
+_Status = Literal["converged", "max_iterations", "max_duration", "not_finite", "cost_error"]
+
+#: Number of decision variables, 3 N (scaled controls z in [0, 1]).
+N_DECISION: Final[int]
+#: Length of the parameter vector (layout in ``autoberth.ocp.ParamLayout``).
+N_PARAMETERS: Final[int]
+class _Sizes(TypedDict):
+    """The fields of ``autoberth.ocp.Sizes``, so ``Sizes(**SIZES)`` type-checks."""
+
+    horizon: int
+    dt: float
+    n_static: int
+    n_moving: int
+    n_path: int
+    n_boundary: int
+
+#: The sizes the solver was generated for (a plain dict at run time).
+SIZES: Final[_Sizes]
+
+def build_profile() -> Literal["release", "debug"]:
+    """The cargo profile this extension was built with."""
+
+@final
+class SolveResult:
+    """The result of one solve (read-only)."""
+
+    @property
+    def z(self) -> NDArray[np.float64]:
+        """Scaled decision vector in [0, 1]^(3N): the best iterate found (the warm start on error)."""
+    @property
+    def cost(self) -> float:
+        """Cost at ``z`` (NaN when the solver failed)."""
+    @property
+    def status(self) -> _Status: ...
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def solve_time_ms(self) -> float:
+        """Wall time inside the solver, milliseconds."""
+    @property
+    def norm_fpr(self) -> float:
+        """Norm of the fixed-point residual (scaled); NaN when the solver failed."""
+
+@final
+class Solver:
+    """PANOC on the docking cost, with run-time settings.
+
+    Raises ValueError for ``tolerance <= 0`` or non-finite, ``lbfgs_memory`` outside 1..500,
+    ``max_iterations == 0``, ``max_duration_ms <= 0`` or non-finite, or an unknown backend
+    (negative integers raise OverflowError).
+    """
+
+    def __new__(
+        cls,
+        tolerance: float = 1e-5,
+        lbfgs_memory: int = 10,
+        max_iterations: int = 500,
+        max_duration_ms: float | None = None,
+        backend: str = "native",  # "native" or "casadi"; anything else raises ValueError
+    ) -> Solver: ...
+    @property
+    def n_decision(self) -> int: ...
+    @property
+    def n_parameters(self) -> int: ...
+    @property
+    def backend(self) -> _BackendName: ...
+    @property
+    def tolerance(self) -> float: ...
+    @property
+    def lbfgs_memory(self) -> int: ...
+    @property
+    def max_iterations(self) -> int: ...
+    @property
+    def max_duration_ms(self) -> float | None: ...
+    def solve(self, params: NDArray[np.float64], z0: NDArray[np.float64]) -> SolveResult:
+        """Solve from the warm start ``z0`` (clipped into [0, 1]); the GIL is released."""
+    def cost(self, z: NDArray[np.float64], params: NDArray[np.float64]) -> float:
+        """J(z, p); NaN if the evaluation failed."""
+    def gradient(self, z: NDArray[np.float64], params: NDArray[np.float64]) -> NDArray[np.float64]:
+        """dJ/dz at (z, p); all NaN if the evaluation failed."""
+    def time_evaluations(
+        self, z: NDArray[np.float64], params: NDArray[np.float64], repeats: int = 1000
+    ) -> tuple[float, float]:
+        """Mean microseconds of one cost and one gradient evaluation, timed in Rust."""
