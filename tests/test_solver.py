@@ -627,7 +627,8 @@ def test_concurrent_solves_match_sequential_ones(backend):
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_panoc_solver_round_trip(backend):
     p = realistic_params()
-    solver = PanocSolver(SIZES, backend=backend)
+    # no time cap: this checks the round trip, not the real-time setting
+    solver = PanocSolver(SIZES, backend=backend, max_duration_ms=None)
     assert solver.name == ("panoc" if backend == "native" else "panoc-casadi")
     nu_warm = np.tile(p[LAY["nu_prev"]], (N, 1))
     out = solver.solve(p, nu_warm)
