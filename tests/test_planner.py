@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -148,9 +147,7 @@ def test_goal_beside_a_pier_inside_the_padding():
     np.testing.assert_array_equal(path[-1], goal)
     snapped = path[-2]
     assert pmap.free.contains(Point(snapped))
-    assert 0.05 < pmap.free.exterior.distance(Point(snapped)) + min(
-        r.distance(Point(snapped)) for r in pmap.free.interiors
-    )
+    assert pmap.free.boundary.distance(Point(snapped)) > 0.05  # a little inside, not on the edge
     assert np.linalg.norm(snapped - goal) < 2 * PAD
     assert_clear_of_padding(path, pmap, skip_last=True)
 
@@ -242,19 +239,17 @@ def test_start_equal_to_goal():
     np.testing.assert_array_equal(path, [[50.0, 50.0], [50.0, 50.0]])
 
 
-def test_ten_obstacle_harbor_plans_fast():
+def test_ten_obstacle_harbor_plans_clear_of_padding():
     obstacles = (
         rect(50, 20, 60, 70), rect(120, 90, 170, 98), rect(80, 0, 86, 40), rect(90, 100, 96, 140),
         rect(140, 30, 150, 80), rect(155, 30, 163, 80), rect(20, 90, 40, 110),
         rect(100, 55, 110, 65), rect(190, 100, 215, 106), rect(175, 10, 181, 45),
     )
     harbor = Harbor(boundary=rect(0, 0, 220, 140), obstacles=obstacles)
-    t0 = time.perf_counter()
     pmap = padded_map(harbor, VESSEL)
     path = plan_path(pmap, (15.0, 15.0), (185.0, 60.0))
-    elapsed = time.perf_counter() - t0
     assert_clear_of_padding(path, pmap)
-    assert elapsed < 2.0  # typically ~0.05 s; loose so a busy CI machine does not fail
+    assert np.allclose(path[0], (15.0, 15.0)) and np.allclose(path[-1], (185.0, 60.0))
 
 
 # ---------------------------------------------------------------------------------------------

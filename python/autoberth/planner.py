@@ -44,6 +44,15 @@ _SIMPLIFY = 1e-6
 # pieces on one line), and extremitypathfinder 2.7.2 then sees along that line straight through
 # the overlap of two pads. Breaking the exact collinearity removes those false sight lines.
 _JITTER = 1e-6
+# rad: the library works in a frame rotated by this angle. Its angle representation (a quadrant
+# plus a sine or cosine) loses precision for directions within about 1e-8 rad of an axis, and
+# harbors are usually drawn with axis-aligned piers: sight lines along a pier's padded face
+# then pass through the overlap of two pads. Any angle far from multiples of 45 degrees will do.
+_LIB_ROTATION = 0.3183
+_R_LIB = np.array(
+    [[math.cos(_LIB_ROTATION), -math.sin(_LIB_ROTATION)],
+     [math.sin(_LIB_ROTATION), math.cos(_LIB_ROTATION)]]
+)
 # m: a snapped start or goal is put this far inside the free water, so the library's own
 # point-in-polygon test counts it as inside.
 _SNAP_INSET = 0.1
@@ -78,7 +87,8 @@ class PaddedMap:
         as the obstacle. These are what the MPC's half-spaces use; they may overlap.
     free : shapely.Polygon or shapely.MultiPolygon
         Free water for planning: padded boundary minus the union of padded obstacles (both grown
-        by 1 mm more so touching shapes merge), slivers removed. A MultiPolygon when the padded
+        by 1 mm more so touching shapes merge), slivers removed, vertices moved by up to 1e-6 m
+        (see ``_JITTER``). A MultiPolygon when the padded
         obstacles cut the harbor into pieces; `plan_path` plans in the piece containing the
         (snapped) start.
     source_obstacles : tuple of np.ndarray
@@ -96,17 +106,17 @@ class PaddedMap:
     free: Polygon | MultiPolygon
     source_obstacles: tuple[np.ndarray, ...] = ()
     obstacle_names: tuple[str | None, ...] = ()
-    _environments: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def components(self) -> tuple[Polygon, ...]:
         """The connected pieces of free water, largest first."""
-        cached = self._environments.get("components")
+        cached = self._cache.get("components")
         if cached is None:
             geoms = list(getattr(self.free, "geoms", [self.free]))
             geoms = [g for g in geoms if not g.is_empty]
             cached = tuple(sorted(geoms, key=lambda g: -g.area))
-            self._environments["components"] = cached
+            self._cache["components"] = cached
         return cached
 
     def _obstacle_label(self, indices) -> str:
@@ -123,11 +133,11 @@ class PaddedMap:
 
     def _environment(self, k: int) -> PolygonEnvironment:
         """The prepared library environment of component k (built once)."""
-        env = self._environments.get(k)
+        env = self._cache.get(k)
         if env is None:
             comp = orient(self.components[k], sign=1.0)  # exterior CCW, interiors CW
-            boundary = np.asarray(comp.exterior.coords, dtype=float)[:-1]
-            holes = [np.asarray(r.coords, dtype=float)[:-1] for r in comp.interiors]
+            boundary = np.asarray(comp.exterior.coords, dtype=float)[:-1] @ _R_LIB.T
+            holes = [np.asarray(r.coords, dtype=float)[:-1] @ _R_LIB.T for r in comp.interiors]
             env = PolygonEnvironment()
             try:
                 env.store(boundary, holes, validate=True)
@@ -135,7 +145,7 @@ class PaddedMap:
                 raise PlanningError(
                     f"cannot prepare the free water for the path planner: {exc}"
                 ) from exc
-            self._environments[k] = env
+            self._cache[k] = env
         return env
 
 
@@ -361,13 +371,14 @@ def plan_path(
     else:
         try:
             found, _ = env.find_shortest_path(
-                tuple(s_snap), tuple(g_snap), free_space_after=True, verify=False
+                tuple(_R_LIB @ s_snap), tuple(_R_LIB @ g_snap), free_space_after=True, verify=False
             )
         except (ValueError, TypeError, np.linalg.LinAlgError) as exc:
             raise PlanningError(f"{head}: the path planner failed ({exc})") from exc
         if not found:
             raise PlanningError(f"{head}: the path planner found no route through the free water")
-        inner = [np.asarray(p, dtype=float) for p in found]
+        inner = [np.asarray(p, dtype=float) @ _R_LIB for p in found]  # back to the map frame
+        inner[0], inner[-1] = s_snap, g_snap
         _check_inside(comps[k], inner, head)
 
     points = [start, *inner, goal]
