@@ -1,0 +1,435 @@
+"""CasADi baselines for the docking OCP: IPOPT (single and multiple shooting) and fatrop.
+
+Every baseline builds its NLP once, in the constructor, with the parameter vector p of
+``ParamLayout`` as the NLP parameter, and reuses it on every call. All costs come from the pieces
+of ``ocp.Formulation``; the reported cost is always the common judge
+``Formulation.cost_function(U, p)`` at the returned plan, whatever the solver thinks its own
+objective is.
+
+- ``ipopt-ss``: decision U (3N), box bounds from p, cost ``single_shooting_cost``.
+- ``ipopt-ms``: multiple shooting over the augmented state xbar_k = (eta_k, nu_{k-1}), so that
+  every stage's cost depends on (xbar_k, u_k) only (the acceleration term couples nu_k and
+  nu_{k-1}). This is IPOPT's fair best case.
+- ``fatrop``: the same multiple-shooting transcription through fatrop's structure detection.
+
+Both IPOPTs are warm-started primal (the caller's plan; for multiple shooting also the states of
+its rollout) and dual (the multipliers of the previous call, kept in the solver object).
+
+Bad input (p or the warm start of the wrong shape, or not finite, or nu_min > nu_max) raises
+``ValueError`` naming the problem: it is a caller bug, and a NaN would otherwise only surface as
+an IPOPT "Invalid_Number_Detected" deep inside the solve. A failure inside the solver never
+raises: the solve returns status "error" with the warm start as the plan and the judged cost of
+that plan.
+
+Measured settings (default sizes, N = 40; the realistic problem of tests/test_baselines.py; 20
+closed-loop MPC steps, each warm-started from the shifted previous plan; median iterations and
+median wall ms of the nlpsol call, one thread, on a 2-core machine that other jobs share: a
+repeat moves the times by a few ms, the iteration counts are the robust figure):
+
+==============================================  =====  =======  ==========================
+setting                                         its    ms       note
+==============================================  =====  =======  ==========================
+ipopt-ms, dual warm, adaptive mu, mu_init 1e-3  4      30-34    chosen
+ipopt-ms, same, mu_init 1e-4                    4      ~34
+ipopt-ms, same, multipliers not shifted         4.5    ~32
+ipopt-ms, dual warm, monotone mu, mu_init 1e-3  5      ~33
+ipopt-ms, dual warm, monotone mu, mu_init 1e-1  7      ~45      IPOPT's defaults
+ipopt-ms, primal warm only, adaptive mu         5      ~33
+ipopt-ms, limited-memory Hessian                155    ~1000    L-BFGS stalls on hinges
+ipopt-ss, dual warm, adaptive mu                5      ~234     chosen
+ipopt-ss, primal warm only, adaptive mu         5      ~236
+ipopt-ss, limited-memory Hessian                228    ~1700
+fatrop, mu_init 1e-2                            6      ~28      chosen
+fatrop, mu_init 1e-1 (fatrop's default)         7      ~32
+fatrop, mu_init 1e-3                            6      ~28
+==============================================  =====  =======  ==========================
+
+The cold first solve (cruise warm start): ipopt-ms 18 iterations / ~120 ms (33 with monotone
+mu), fatrop 20 / ~105 ms, ipopt-ss 14 / ~670 ms. Construction: ipopt-ms ~2.5 s, fatrop ~2 s,
+ipopt-ss ~16-20 s (its expanded dense Hessian is 12.6 M SX instructions).
+
+Most of the time is function evaluation in CasADi's SX virtual machine (ipopt-ms: ~2.8 ms per
+Hessian, ~0.8 ms per gradient; every slot is evaluated, switched on or not, because p is
+symbolic). Warm-start pushes of 1e-6, 1e-8 or 1e-9 measured the same; 1e-8 is kept. ``jit`` was
+tried on the unexpanded MX graph (gcc -O2): it made the evaluations only ~3x faster and took
+~170 s to compile (under load), so it is off; with ``expand=True`` the C would be the 0.67 M
+(multiple shooting) or 12.6 M (single shooting) instruction Hessians, far over the 30 s budget.
+"""
+from __future__ import annotations
+
+import time
+
+import casadi as cs
+import numpy as np
+
+from ..ocp import NU, NX, Formulation, Sizes
+from .base import SolveOutcome
+
+NXB = NX + NU  # augmented state xbar = (eta, nu_prev)
+NAMES = ("ipopt-ss", "ipopt-ms", "fatrop")
+
+# IPOPT return_status -> SolveOutcome.status. "Solved_To_Acceptable_Level" means IPOPT met its
+# acceptable_* tolerances for acceptable_iter (15) consecutive iterations: a usable optimum.
+_IPOPT_STATUS = {
+    "Solve_Succeeded": "converged",
+    "Solved_To_Acceptable_Level": "converged",
+    "Feasible_Point_Found": "converged",
+    "Maximum_Iterations_Exceeded": "max_iterations",
+    "Maximum_CpuTime_Exceeded": "max_duration",
+    "Maximum_WallTime_Exceeded": "max_duration",
+    "Infeasible_Problem_Detected": "infeasible",
+}
+
+
+def _ipopt_status(stats: dict) -> str:
+    # everything else (Restoration_Failed, Invalid_Number_Detected, Error_In_Step_Computation,
+    # Search_Direction_Becomes_Too_Small, ...) is an "error"
+    return _IPOPT_STATUS.get(str(stats.get("return_status", "")), "error")
+
+
+def _fatrop_status(stats: dict) -> str:
+    # casadi passes fatrop's IpSolverReturnFlag through as return_status (fatrop/ip_algorithm/
+    # ip_algorithm.hpp): 0 Success, 1 MaxIterExceeded, 2 StopAtAcceptablePoint,
+    # 3 LocalInfeasibility, 4 LineSearchFailed, 5 ErrorInStepComputation, 6 Unknown; -1 is an
+    # exception inside fatrop.
+    flag = stats.get("return_status")
+    if stats.get("success") or flag in (0, 2):
+        return "converged"
+    return {1: "max_iterations", 3: "infeasible"}.get(flag, "error")
+
+
+class _CasadiBaseline:
+    """Shared input checks, judging and timing."""
+
+    name = "casadi"
+
+    def __init__(self, sizes: Sizes | None):
+        self.form = Formulation(sizes or Sizes())
+        self.sizes = self.form.sizes
+        self.layout = self.form.layout
+        self._judge = self.form.cost_function
+        self.last_stats: dict = {}  # the solver's stats() of the last solve, for diagnosis
+
+    def _check(self, p, nu_warm) -> tuple[np.ndarray, np.ndarray]:
+        p = np.asarray(p, dtype=float)
+        if p.shape != (self.layout.size,):
+            raise ValueError(f"{self.name}: parameter vector needs shape ({self.layout.size},), "
+                             f"got {p.shape}")
+        bad = ~np.isfinite(p)
+        if bad.any():
+            blocks = [name for name, sl in self.layout.slices.items() if bad[sl].any()]
+            raise ValueError(f"{self.name}: parameter vector is not finite in block(s) "
+                             f"{', '.join(blocks)}")
+        lo, hi = self._box(p)
+        if np.any(lo > hi):
+            raise ValueError(f"{self.name}: nu_min {lo} exceeds nu_max {hi}")
+        nu = np.asarray(nu_warm, dtype=float)
+        n = self.sizes.horizon
+        if nu.size != NU * n:
+            raise ValueError(f"{self.name}: warm start needs {n} x {NU} numbers, got shape "
+                             f"{nu.shape}")
+        nu = nu.reshape(n, NU)
+        if not np.all(np.isfinite(nu)):
+            raise ValueError(f"{self.name}: warm start is not finite")
+        return p, nu
+
+    def _box(self, p) -> tuple[np.ndarray, np.ndarray]:
+        return p[self.layout["nu_min"]], p[self.layout["nu_max"]]
+
+    def _cost(self, nu: np.ndarray, p: np.ndarray) -> float:
+        try:
+            return float(self._judge(nu.ravel(), p))
+        except Exception:  # noqa: BLE001 - judging must not crash a solve either
+            return float("nan")
+
+    def _outcome(self, nu, p, status, iterations, solve_ms, cpu_ms) -> SolveOutcome:
+        nu = np.asarray(nu, dtype=float).reshape(self.sizes.horizon, NU)
+        return SolveOutcome(nu=nu, cost=self._cost(nu, p), status=status,
+                            iterations=int(iterations), solve_ms=float(solve_ms),
+                            cpu_ms=float(cpu_ms))
+
+    def _failed(self, nu_warm, p) -> SolveOutcome:
+        return self._outcome(nu_warm, p, "error", 0, 0.0, 0.0)
+
+    @staticmethod
+    def _timed(solver, args: dict):
+        """Run the nlpsol call alone under the wall and process-CPU clocks (ms)."""
+        w0, c0 = time.perf_counter(), time.process_time()
+        res = solver(**args)
+        wall = (time.perf_counter() - w0) * 1000.0
+        cpu = (time.process_time() - c0) * 1000.0
+        return res, wall, cpu
+
+
+class _WarmIpopt(_CasadiBaseline):
+    """IPOPT with a dual warm start, for single and multiple shooting.
+
+    Two IPOPT instances share one NLP and its derivative functions (built once):
+    - a cold one for the first call and after a failed solve, when there are no multipliers:
+      ``mu_strategy adaptive`` (from the cruise warm start of the test problem: 18 iterations
+      against 33 with the default monotone mu; it also found the best optimum from every bad
+      start we tried, where monotone mu ended in local minima 24 and 63 times worse);
+    - a warm one that takes lam_x0 / lam_g0 of the previous converged solve, with
+      ``warm_start_init_point yes``, ``mu_init 1e-3`` (the warm iterate is already near the
+      central path of a small mu; 1e-4 and 1e-5 measured the same with adaptive mu, monotone mu
+      from 1e-1 costs three more iterations), ``mu_strategy adaptive`` (4 iterations against 5
+      with monotone mu) and all warm-start pushes / fractions at 1e-8, which keep the warm
+      iterate where it was.
+    The multipliers are shifted one stage when the warm plan is the previous plan shifted (the
+    caller's MPC shift), kept as they are when it is the previous plan itself.
+
+    ``tol`` 1e-6 is IPOPT's default: the scaled KKT error at which the cost agrees with the other
+    solvers to ~1e-9 relative here. The Hessian is exact: limited-memory takes 30-50x more
+    iterations on the squared-hinge terms.
+    """
+
+    stage_x = NU  # decision variables per stage, for shifting lam_x
+    stage_g = 0  # constraints per stage, for shifting lam_g
+
+    def _make_ipopt(self, nlp: dict, *, tol: float, max_iter: int, mu_init: float, push: float,
+                    dual_warm_start: bool, shift_duals: bool, ipopt: dict | None) -> None:
+        base = {"print_level": 0, "sb": "yes", "tol": tol, "max_iter": max_iter,
+                "mu_strategy": "adaptive", "hessian_approximation": "exact"}
+        base.update(ipopt or {})
+        common = {"expand": True, "print_time": False}
+        tag = self.name.replace("-", "_")
+        self._cold = cs.nlpsol(f"{tag}_cold", "ipopt", nlp, dict(common, ipopt=base))
+        self._warm = None
+        if dual_warm_start:
+            warm = dict(base, warm_start_init_point="yes", mu_init=mu_init,
+                        warm_start_bound_push=push, warm_start_bound_frac=push,
+                        warm_start_slack_bound_push=push, warm_start_slack_bound_frac=push,
+                        warm_start_mult_bound_push=push)
+            warm.update(ipopt or {})
+            # reuse the cold instance's expanded derivatives: building them is most of the
+            # construction time (the single-shooting Hessian takes ~20 s)
+            shared = {"grad_f": self._cold.get_function("nlp_grad_f"),
+                      "hess_lag": self._cold.get_function("nlp_hess_l")}
+            if nlp.get("g") is not None and nlp["g"].numel() > 0:
+                shared["jac_g"] = self._cold.get_function("nlp_jac_g")
+            self._warm = cs.nlpsol(f"{tag}_warm", "ipopt", nlp, dict(common, ipopt=warm, **shared))
+        self.shift_duals = shift_duals
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the multipliers: the next solve is cold."""
+        self._lam_x = self._lam_g = self._last_nu = None
+
+    def _duals(self, nu_warm: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """The previous multipliers, aligned with the warm plan, or None for a cold solve."""
+        if self._warm is None or self._last_nu is None:
+            return None
+        prev = self._last_nu
+        shifted = np.max(np.abs(nu_warm[:-1] - prev[1:])) < np.max(np.abs(nu_warm - prev))
+        lam_x, lam_g = self._lam_x.copy(), self._lam_g.copy()
+        if shifted and self.shift_duals:
+            sx, sg, n = self.stage_x, self.stage_g, self.sizes.horizon
+            # stage k takes the multipliers of stage k + 1; the last stage keeps its own
+            lam_x[: sx * (n - 1)] = self._lam_x[sx: sx * n]
+            if sg:
+                lam_g[: sg * (n - 1)] = self._lam_g[sg: sg * n]
+        return lam_x, lam_g
+
+    def _run(self, p, nu_warm, args: dict, plan) -> SolveOutcome:
+        """Solve with args (x0, bounds), warm duals when available; plan(x) -> (N, 3)."""
+        duals = self._duals(nu_warm)
+        solver = self._cold
+        if duals is not None:
+            args = dict(args, lam_x0=duals[0], lam_g0=duals[1])
+            solver = self._warm
+        try:
+            res, wall, cpu = self._timed(solver, args)
+            stats = self.last_stats = solver.stats()
+        except Exception:  # noqa: BLE001 - never throw on a failed solve
+            self.reset()
+            return self._failed(nu_warm, p)
+        lo, hi = self._box(p)
+        nu = np.clip(plan(np.asarray(res["x"]).ravel()), lo, hi)
+        status = _ipopt_status(stats)
+        if not np.all(np.isfinite(nu)):
+            self.reset()
+            return self._outcome(nu_warm, p, "error", stats.get("iter_count", 0), wall, cpu)
+        if status == "converged":
+            self._lam_x = np.asarray(res["lam_x"]).ravel()
+            self._lam_g = np.asarray(res["lam_g"]).ravel()
+            self._last_nu = nu
+        else:
+            self.reset()
+        return self._outcome(nu, p, status, stats.get("iter_count", 0), wall, cpu)
+
+
+# ------------------------------------------------------------------------------------------
+# Single shooting
+# ------------------------------------------------------------------------------------------
+
+class IpoptSingleShooting(_WarmIpopt):
+    """IPOPT on min_U J(U, p) s.t. nu_min <= nu_k <= nu_max (bounds as lbx / ubx from p).
+
+    The rolled-out cost has a dense 3N x 3N Hessian whose expanded SX graph is large (12.6 M
+    instructions at N = 40, ~20 s to build, ~40 ms per evaluation), but IPOPT needs only a few
+    iterations with it; limited-memory needs hundreds.
+    """
+
+    name = "ipopt-ss"
+    stage_x, stage_g = NU, 0
+
+    def __init__(self, sizes: Sizes | None = None, *, tol: float = 1e-6, max_iter: int = 500,
+                 mu_init: float = 1e-3, push: float = 1e-8, dual_warm_start: bool = True,
+                 shift_duals: bool = True, ipopt: dict | None = None):
+        super().__init__(sizes)
+        u = cs.MX.sym("u", self.sizes.n_decision)
+        p = cs.MX.sym("p", self.layout.size)
+        nlp = {"x": u, "p": p, "f": self.form.single_shooting_cost(u, p)}
+        self._make_ipopt(nlp, tol=tol, max_iter=max_iter, mu_init=mu_init, push=push,
+                         dual_warm_start=dual_warm_start, shift_duals=shift_duals, ipopt=ipopt)
+
+    def solve(self, p: np.ndarray, nu_warm: np.ndarray) -> SolveOutcome:
+        p, nu_warm = self._check(p, nu_warm)
+        lo, hi = self.form.bounds(*self._box(p))
+        nu0 = np.clip(nu_warm.ravel(), lo, hi).reshape(nu_warm.shape)
+        args = dict(x0=nu0.ravel(), p=p, lbx=lo, ubx=hi)
+        return self._run(p, nu0, args, lambda x: x.reshape(-1, NU))
+
+
+# ------------------------------------------------------------------------------------------
+# Multiple shooting
+# ------------------------------------------------------------------------------------------
+
+class _Stagewise:
+    """The stage-wise transcription shared by IPOPT-MS and fatrop.
+
+    w = (xbar_0, u_0, xbar_1, u_1, ..., xbar_{N-1}, u_{N-1}, xbar_N), xbar_k = (eta_k, nu_{k-1});
+    g = (xbar_{k+1} - (step(eta_k, u_k), u_k))_{k=0..N-1}, all = 0, in stage order (the form
+    x_{k+1} - F(x_k, u_k) fatrop's structure detection needs);
+    xbar_0 = (eta0, nu_prev) is fixed through lbx = ubx (IPOPT makes it a parameter, fatrop an
+    initial-stage equality);
+    J = sum_{k<N} control_cost(u_k, xbar_k[3:6]) + sum_{k=1..N} state_cost(eta_k, k)
+        + terminal_cost(eta_N): the single-shooting J at the rolled-out states, and every term
+    depends on one stage only, so the Lagrangian Hessian is block diagonal.
+    """
+
+    STAGE = NXB + NU  # variables per stage (xbar_k, u_k)
+
+    def __init__(self, form: Formulation):
+        self.form = form
+        lay, n = form.layout, form.sizes.horizon
+        self.layout, self.horizon = lay, n
+        self.n_w = self.STAGE * n + NXB
+        self.n_g = NXB * n
+        self.x_idx = np.array([[self.STAGE * k + i for i in range(NXB)] for k in range(n + 1)])
+        self.u_idx = np.array([[self.STAGE * k + NXB + i for i in range(NU)] for k in range(n)])
+
+    def nlp(self) -> dict:
+        form, n = self.form, self.horizon
+        p = cs.MX.sym("p", self.layout.size)
+        xs = [cs.MX.sym(f"x{k}", NXB) for k in range(n + 1)]
+        us = [cs.MX.sym(f"u{k}", NU) for k in range(n)]
+        w, g, f = [], [], 0
+        for k in range(n):
+            x, u = xs[k], us[k]
+            w += [x, u]
+            f += form.control_cost(u, x[NX:], p)
+            if k > 0:
+                f += form.state_cost(x[:NX], k, p)
+            g.append(xs[k + 1] - cs.vertcat(form.step(x[:NX], u), u))
+        w.append(xs[n])
+        f += form.state_cost(xs[n][:NX], n, p) + form.terminal_cost(xs[n][:NX], p)
+        return {"x": cs.vertcat(*w), "p": p, "f": f, "g": cs.vertcat(*g)}
+
+    def bounds(self, p) -> tuple[np.ndarray, np.ndarray]:
+        lay = self.layout
+        lbw = np.full(self.n_w, -np.inf)
+        ubw = np.full(self.n_w, np.inf)
+        lbw[self.u_idx] = p[lay["nu_min"]]
+        ubw[self.u_idx] = p[lay["nu_max"]]
+        x0 = np.concatenate([p[lay["eta0"]], p[lay["nu_prev"]]])
+        lbw[self.x_idx[0]] = x0
+        ubw[self.x_idx[0]] = x0
+        return lbw, ubw
+
+    def primal(self, p, nu) -> np.ndarray:
+        """w from a plan: its controls and the states of its rollout from eta0."""
+        eta = self.form.rollout(nu, p)
+        nu_prev = np.vstack([p[self.layout["nu_prev"]], nu])
+        w = np.empty(self.n_w)
+        w[self.u_idx] = nu
+        w[self.x_idx] = np.hstack([eta, nu_prev])
+        return w
+
+    def plan(self, w) -> np.ndarray:
+        return np.asarray(w).ravel()[self.u_idx]
+
+
+class IpoptMultipleShooting(_WarmIpopt):
+    """IPOPT on the multiple-shooting NLP, warm-started primal (rollout) and dual."""
+
+    name = "ipopt-ms"
+    stage_x, stage_g = _Stagewise.STAGE, NXB
+
+    def __init__(self, sizes: Sizes | None = None, *, tol: float = 1e-6, max_iter: int = 500,
+                 mu_init: float = 1e-3, push: float = 1e-8, dual_warm_start: bool = True,
+                 shift_duals: bool = True, ipopt: dict | None = None):
+        super().__init__(sizes)
+        self.tx = _Stagewise(self.form)
+        self._make_ipopt(self.tx.nlp(), tol=tol, max_iter=max_iter, mu_init=mu_init, push=push,
+                         dual_warm_start=dual_warm_start, shift_duals=shift_duals, ipopt=ipopt)
+
+    def solve(self, p: np.ndarray, nu_warm: np.ndarray) -> SolveOutcome:
+        p, nu_warm = self._check(p, nu_warm)
+        nu0 = np.clip(nu_warm, *self._box(p))
+        lbw, ubw = self.tx.bounds(p)
+        args = dict(x0=self.tx.primal(p, nu0), p=p, lbx=lbw, ubx=ubw, lbg=0.0, ubg=0.0)
+        return self._run(p, nu0, args, self.tx.plan)
+
+
+class FatropMultipleShooting(_CasadiBaseline):
+    """fatrop on the multiple-shooting NLP, structure detected automatically.
+
+    The warm start is primal only: casadi 3.8's fatrop interface creates a new fatrop solver on
+    every call and reads only x0 (never lam_x0 / lam_g0), and fatrop has no
+    warm_start_init_point option. ``mu_init`` 1e-2 (fatrop's default is 1e-1) saves one
+    iteration of the warm-started solves (7 -> 6); smaller values measured the same, and
+    bound_push / bound_frac down to 1e-8 changed nothing. ``tolerance`` 1e-6 as for IPOPT.
+    """
+
+    name = "fatrop"
+
+    def __init__(self, sizes: Sizes | None = None, *, tol: float = 1e-6, max_iter: int = 500,
+                 mu_init: float = 1e-2, fatrop: dict | None = None):
+        super().__init__(sizes)
+        self.tx = _Stagewise(self.form)
+        opts = {"print_level": 0, "tolerance": tol, "max_iter": max_iter, "mu_init": mu_init}
+        opts.update(fatrop or {})
+        self._solver = cs.nlpsol("fatrop_ms", "fatrop", self.tx.nlp(), {
+            "expand": True, "print_time": False, "structure_detection": "auto",
+            "equality": [True] * self.tx.n_g, "fatrop": opts})
+
+    def solve(self, p: np.ndarray, nu_warm: np.ndarray) -> SolveOutcome:
+        p, nu_warm = self._check(p, nu_warm)
+        lo, hi = self._box(p)
+        nu0 = np.clip(nu_warm, lo, hi)
+        lbw, ubw = self.tx.bounds(p)
+        args = dict(x0=self.tx.primal(p, nu0), p=p, lbx=lbw, ubx=ubw, lbg=0.0, ubg=0.0)
+        try:
+            res, wall, cpu = self._timed(self._solver, args)
+            stats = self.last_stats = self._solver.stats()
+        except Exception:  # noqa: BLE001 - never throw on a failed solve
+            return self._failed(nu0, p)
+        nu = np.clip(self.tx.plan(res["x"]), lo, hi)
+        if not np.all(np.isfinite(nu)):
+            return self._outcome(nu0, p, "error", stats.get("iter_count", 0), wall, cpu)
+        return self._outcome(nu, p, _fatrop_status(stats), stats.get("iter_count", 0), wall, cpu)
+
+
+_CLASSES = {"ipopt-ss": IpoptSingleShooting, "ipopt-ms": IpoptMultipleShooting,
+            "fatrop": FatropMultipleShooting}
+
+
+def make(name: str, sizes: Sizes | None = None, **options):
+    """A CasADi baseline by name ("ipopt-ss", "ipopt-ms", "fatrop"); options go to its class."""
+    try:
+        cls = _CLASSES[name]
+    except KeyError:
+        raise ValueError(f"unknown CasADi baseline {name!r}; choose one of "
+                         f"{', '.join(NAMES)}") from None
+    return cls(sizes, **options)
