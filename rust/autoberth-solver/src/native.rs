@@ -29,6 +29,8 @@ struct Params<'a> {
     mov_on: [bool; N_MOVING],
     static_on: [bool; N_STATIC],
     boundary_on: [bool; N_BOUNDARY],
+    // path segments: start, direction, 1 / (|seg|^2 + eps)
+    seg: [[f64; 5]; N_PATH - 1],
 }
 
 impl<'a> Params<'a> {
@@ -54,8 +56,15 @@ impl<'a> Params<'a> {
         for m in 0..N_BOUNDARY {
             boundary_on[m] = p[OFF_BOUNDARY + m * BOUNDARY_ROW + 3] != 0.0;
         }
+        let mut seg = [[0.0; 5]; N_PATH - 1];
+        for j in 0..N_PATH - 1 {
+            let (s0x, s0y) = (p[OFF_PATH + 2 * j], p[OFF_PATH + 2 * j + 1]);
+            let (sx, sy) = (p[OFF_PATH + 2 * j + 2] - s0x, p[OFF_PATH + 2 * j + 3] - s0y);
+            seg[j] = [s0x, s0y, sx, sy, 1.0 / (sx * sx + sy * sy + EPS_SEG)];
+        }
         Params {
             p,
+            seg,
             lo,
             span,
             w: &p[OFF_WEIGHTS..OFF_REF_OFFSET],
@@ -77,27 +86,36 @@ impl<'a> Params<'a> {
     }
 }
 
+/// sin and cos of psi + tau_i r for the four RK4 stages (tau = 0, dt/2, dt/2, dt), from one
+/// sin_cos of psi and one of r dt / 2 (rotation identities instead of four sin_cos calls).
+#[inline]
+fn stage_trig(psi: f64, r: f64) -> [(f64, f64); 4] {
+    let (s0, c0) = psi.sin_cos();
+    let (sh, ch) = (0.5 * DT * r).sin_cos();
+    let (s2, c2) = (s0 * ch + c0 * sh, c0 * ch - s0 * sh);
+    let (s4, c4) = (s2 * ch + c2 * sh, c2 * ch - s2 * sh);
+    [(s0, c0), (s2, c2), (s2, c2), (s4, c4)]
+}
+
 /// RK4 step of eta_dot = R(psi) nu with nu held; psi advances exactly by r * tau.
 #[inline]
 fn step(eta: &[f64; 3], nu: &[f64; 3]) -> [f64; 3] {
     let (mut dx, mut dy) = (0.0, 0.0);
-    for i in 0..4 {
-        let (s, c) = (eta[2] + TAU[i] * nu[2]).sin_cos();
+    for (i, &(s, c)) in stage_trig(eta[2], nu[2]).iter().enumerate() {
         dx += RK_W[i] * (c * nu[0] - s * nu[1]);
         dy += RK_W[i] * (s * nu[0] + c * nu[1]);
     }
     [eta[0] + DT / 6.0 * dx, eta[1] + DT / 6.0 * dy, eta[2] + DT * nu[2]]
 }
 
-/// Adjoint of `step`: given lambda = dJ/d eta_next, add dJ/d eta into `l_eta` (in place: it
-/// starts as lambda) and return dJ/d nu.
+/// Adjoint of `step`: on entry `lam` = dJ/d eta_next; on exit `lam` = its pull-back dJ/d eta.
+/// Returns dJ/d nu.
 #[inline]
 fn step_adjoint(eta: &[f64; 3], nu: &[f64; 3], lam: &mut [f64; 3]) -> [f64; 3] {
     let (mut cu, mut su) = (0.0, 0.0); // sums of w c_i and w s_i
     let (mut dxr, mut dyr) = (0.0, 0.0); // d(dx)/dr, d(dy)/dr
     let (mut dxp, mut dyp) = (0.0, 0.0); // d(dx)/dpsi, d(dy)/dpsi
-    for i in 0..4 {
-        let (s, c) = (eta[2] + TAU[i] * nu[2]).sin_cos();
+    for (i, &(s, c)) in stage_trig(eta[2], nu[2]).iter().enumerate() {
         let w = RK_W[i];
         cu += w * c;
         su += w * s;
@@ -238,24 +256,23 @@ fn point_cost(pr: &Params, q: [f64; 2], t: f64, g: Option<&mut [f64; 2]>) -> f64
 /// Squared distance from q to the path window; adds its gradient (times `weight`) into g.
 #[inline]
 fn cross_track(pr: &Params, q: [f64; 2], weight: f64, g: Option<&mut [f64; 2]>) -> f64 {
-    let path = &pr.p[OFF_PATH..OFF_PATH + 2 * N_PATH];
     let mut best = f64::INFINITY;
     let mut best_grad = [0.0; 2];
-    for j in 0..N_PATH - 1 {
-        let (s0x, s0y) = (path[2 * j], path[2 * j + 1]);
-        let (sx, sy) = (path[2 * j + 2] - s0x, path[2 * j + 3] - s0y);
-        let den = sx * sx + sy * sy + EPS_SEG;
-        let raw = ((q[0] - s0x) * sx + (q[1] - s0y) * sy) / den;
+    let want = g.is_some();
+    for &[s0x, s0y, sx, sy, inv_den] in pr.seg.iter() {
+        let raw = ((q[0] - s0x) * sx + (q[1] - s0y) * sy) * inv_den;
         let tt = raw.clamp(0.0, 1.0);
         let dx = s0x + tt * sx - q[0];
         let dy = s0y + tt * sy - q[1];
         let dist = dx * dx + dy * dy;
         if dist < best {
             best = dist;
-            // d dist / dq = 2 d . (seg dt/dq - I); dt/dq = seg / den while unclipped
-            let interior = raw > 0.0 && raw < 1.0;
-            let ds = if interior { 2.0 * (dx * sx + dy * sy) / den } else { 0.0 };
-            best_grad = [ds * sx - 2.0 * dx, ds * sy - 2.0 * dy];
+            if want {
+                // d dist / dq = 2 d . (seg dt/dq - I); dt/dq = seg / den while unclipped
+                let interior = raw > 0.0 && raw < 1.0;
+                let ds = if interior { 2.0 * (dx * sx + dy * sy) * inv_den } else { 0.0 };
+                best_grad = [ds * sx - 2.0 * dx, ds * sy - 2.0 * dy];
+            }
         }
     }
     if let Some(g) = g {
