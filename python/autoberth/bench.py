@@ -105,7 +105,8 @@ def summarize(records: list[dict], names: list[str]) -> dict:
     """Per-solver summary with pairwise ratios to PANOC (median of per-step ratios)."""
     summary = {}
     for name in names:
-        times, ratios, within, within_abs, failures, viol, iters = [], [], [], [], 0, [], []
+        times, ratios, within, within_abs, within_big = [], [], [], [], []
+        failures, viol, iters = 0, [], []
         for rec in records:
             s = rec["solvers"].get(name)
             d = rec["solvers"].get(DRIVER)
@@ -122,6 +123,8 @@ def summarize(records: list[dict], names: list[str]) -> dict:
                 gap = d["cost"] - s["cost"]
                 within.append(gap <= 0.01 * abs(s["cost"]))
                 within_abs.append(gap <= 0.01 * abs(s["cost"]) + ABS_SLACK)
+                if abs(s["cost"]) >= ABS_SLACK:
+                    within_big.append(gap <= 0.01 * abs(s["cost"]))
         st = _stats(times)
         summary[name] = {
             "steps": len(times),
@@ -132,6 +135,10 @@ def summarize(records: list[dict], names: list[str]) -> dict:
             "median_ratio_to_panoc": float(np.median(ratios)) if ratios else None,
             "cost_within_1pct": float(np.mean(within)) if within else None,
             "cost_within_1pct_or_1e-3": float(np.mean(within_abs)) if within_abs else None,
+            # the 1 % test on steps whose baseline cost is >= 1e-3 (below that, both solvers sit
+            # at their own tolerances: transit steps cost ~1e-8)
+            "cost_within_1pct_where_cost_ge_1e-3": float(np.mean(within_big)) if within_big else None,
+            "steps_cost_ge_1e-3": len(within_big),
         }
     return summary
 
@@ -154,8 +161,9 @@ def _markdown(prov: dict, summary: dict, closed: dict, names: list[str], records
              "Paired: every solver gets PANOC's parameters and warm start at every step; costs are the "
              "one CasADi cost function evaluated at each solver's plan.", "",
              "| solver | steps | median ms | p95 ms | max ms | ratio to PANOC (median of pairs) | "
-             "failures | cost within 1 % | within 1 % or 1e-3 | max bound violation |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "failures | cost within 1 % | within 1 % or 1e-3 | within 1 % where cost ≥ 1e-3 | "
+             "max bound violation |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
 
     def f(x, fmt="{:.3f}"):
         return "—" if x is None else fmt.format(x)
@@ -165,6 +173,7 @@ def _markdown(prov: dict, summary: dict, closed: dict, names: list[str], records
         lines.append(f"| {n} | {s['steps']} | {f(s['median_ms'])} | {f(s['p95_ms'])} | {f(s['max_ms'])} | "
                      f"{f(s['median_ratio_to_panoc'], '{:.1f}×')} | {s['failures']} | "
                      f"{f(s['cost_within_1pct'], '{:.1%}')} | {f(s['cost_within_1pct_or_1e-3'], '{:.1%}')} | "
+                     f"{f(s['cost_within_1pct_where_cost_ge_1e-3'], '{:.1%}')} ({s['steps_cost_ge_1e-3']}) | "
                      f"{f(s['max_bound_violation'], '{:.1e}')} |")
     lines += ["", "## Cost gaps (PANOC minus baseline, relative)", "",
               "| baseline | p5 | median | p95 | max |", "|---|---|---|---|---|"]

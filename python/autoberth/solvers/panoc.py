@@ -34,12 +34,14 @@ class PanocSolver:
     """
 
     # Measured on the shipped scenarios against warm-started IPOPT-MS (README "Tuning"):
-    # tolerance 1e-5 leaves 25 % of steps more than 1 % (and 1e-3) above IPOPT's cost, 1e-6
-    # about 1 %, 1e-7 none but at 10x the time; 2e-6 sits between. L-BFGS memory 20 cuts the p95. The time
-    # cap returns the best iterate; the controller keeps its warm start if that was better.
-    def __init__(self, sizes: Sizes | None = None, *, backend: str = "native", tolerance: float = 2e-6,
+    # on 748 paired steps of the five scenarios, tolerance 1e-5 leaves 14-25 % of steps more than
+    # 1 % (and 1e-3) above IPOPT's cost, 2e-6 1.6 %, 1e-6 0.4 % (median 0.8 ms), 5e-7 the same at
+    # 1.7x the time. L-BFGS memory 20 cuts the p95 against 10; 40 adds nothing. The time cap
+    # (4.5 ms) bounds the tail, which sits in the final approach alongside the pier; it returns
+    # the best iterate, and the controller keeps its warm start if that was better.
+    def __init__(self, sizes: Sizes | None = None, *, backend: str = "native", tolerance: float = 1e-6,
                  lbfgs_memory: int = 20, max_iterations: int = 1000,
-                 max_duration_ms: float | None = 10.0):
+                 max_duration_ms: float | None = 4.5):
         ext = _extension()
         self.form = Formulation(sizes or Sizes())
         if self.form.layout.size != ext.N_PARAMETERS or self.form.sizes.n_decision != ext.N_DECISION:
