@@ -252,7 +252,8 @@ def test_write_outputs_files(tmp_path):
     out = tmp_path / "nested" / "dir"
     m = write_outputs(make_run(), out, animate=True)
     assert {p.name for p in out.iterdir()} == {"trajectory.csv", "metrics.json", "run.png",
-                                                "run.gif"}
+                                                "run.gif", "events.csv"}
+    assert (out / "events.csv").read_text().splitlines()[0] == "t,event,detail"
     text = (out / "metrics.json").read_text()
     assert "NaN" not in text and "Infinity" not in text
     assert _strict_load(out / "metrics.json") == m

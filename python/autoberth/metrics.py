@@ -92,8 +92,8 @@ def clearance_series(run: RunResult) -> tuple[np.ndarray, np.ndarray]:
     per_vessel = np.empty((len(t), len(sc.traffic)))
     for k in range(len(t)):
         hull = _hull(sc, eta[k])
-        ellipses = [traffic_ellipse(v, t[k]) for v in sc.traffic]
-        total[k] = geometry.clearance(hull, sc.harbor, ellipses)
+        ellipses = [traffic_ellipse(v, 0.0) for v in run.traffic_at(k)]  # snapshots at t[k]
+        total[k] = geometry.clearance(hull, run.harbor_at(k), ellipses)
         for j, e in enumerate(ellipses):
             per_vessel[k, j] = geometry.signed_distance(hull, e)
     return total, per_vessel
@@ -196,5 +196,9 @@ def compute_metrics(run: RunResult, clearances: tuple[np.ndarray, np.ndarray] | 
             [_num(a) for a in np.max(np.abs(nu), axis=0)] if len(nu) else [None, None, None]
         ),
         "max_abs_accel": _max_abs_accel(t, nu),
+        "replans": int(getattr(run, "replans", 0)),
+        "time_held_s": _num(getattr(run, "time_held_s", 0.0)),
+        "events": [{"t": _num(e["t"]), "event": str(e["event"]), "detail": str(e["detail"])}
+                   for e in getattr(run, "events", [])],
     }
     return m

@@ -39,6 +39,12 @@ class MpcConfig:
     docked_yaw_rate: float = 0.05  # rad/s
     reach_margin: float = 10.0  # m beyond the horizon's reach that obstacles stay in their slots
     stop_decel: tuple[float, float, float] = (0.4, 0.25, 0.15)  # m/s^2, m/s^2, rad/s^2
+    replan_min_interval: float = 5.0  # s between re-plans (rate limit), map changes excepted
+    blocked_persist: float = 2.0  # s a stopped vessel must block the path before a re-plan
+    blocked_lookahead: float = 60.0  # m of path ahead checked for blocking vessels
+    stopped_speed: float = 0.2  # m/s: a vessel slower than this counts as stopped
+    drift_limit: float = 8.0  # m off the path before a re-plan
+    hold_retry: float = 3.0  # s between re-plan attempts while holding
 
     def __post_init__(self) -> None:
         unknown = set(self.weights) - set(WEIGHT_NAMES)
@@ -120,20 +126,42 @@ class Controller:
         self.nu_min, self.nu_max = v.nu_min, v.nu_max
         self.radius = geometry.hull_radius(v.length, v.beam)
         self.padding = self.radius + scenario.harbor.safety_margin
-        self.pmap = planner.padded_map(scenario.harbor, v)
-        if path is None:
-            path = planner.plan_path(self.pmap, scenario.start[:2], scenario.goal.pose[:2])
-        self.path = np.asarray(path, float)
-        self.tracker = planner.PathTracker(self.path)
-        self.s = 0.0
-        self.mpc_obstacles = self._mpc_obstacles()
-        self.static = StaticSlots(self.mpc_obstacles)
-        self.boundary_rows = self._boundary_rows()
         s = self.config.sizes
         self.horizon_time = s.horizon * s.dt
         self.lookahead = max(v.cruise_speed * self.horizon_time, 2.0)
         self.reach = max(abs(v.surge[0]), abs(v.surge[1])) * self.horizon_time + v.length / 2
         self.weights = weights_vector(**{**DEFAULT_WEIGHTS, **self.config.weights})
+        self.harbor = scenario.harbor
+        self._set_map(scenario.harbor)
+        if path is None:
+            path = planner.plan_path(self.pmap, scenario.start[:2], scenario.goal.pose[:2])
+        self._set_path(path)
+        self.log: list[dict] = []  # re-plans and holds: {"t", "event", "detail"}
+        self.replans = 0
+        self.holding = False
+        self.hold_pose: np.ndarray | None = None
+        self.time_held = 0.0
+        self._last_replan = -np.inf
+        self._blocked_since: float | None = None
+        self._vessel_obstacles: list[int] = []  # traffic indices the current path avoids as obstacles
+        self.plan: np.ndarray | None = None
+        self.plan_age = 0
+        self.fallbacks = {"kept_warm_start": 0, "shifted_plan": 0, "controlled_stop": 0}
+        self.failures = 0
+
+    # -- map and path -------------------------------------------------------------------------
+    def _set_map(self, harbor) -> None:
+        self.harbor = harbor
+        self.pmap = planner.padded_map(harbor, self.scenario.vessel)
+        self.mpc_obstacles = self._mpc_obstacles()
+        self.static = StaticSlots(self.mpc_obstacles)
+        self.boundary_rows = self._boundary_rows()
+
+    def _set_path(self, path) -> None:
+        v = self.scenario.vessel
+        self.path = np.asarray(path, float)
+        self.tracker = planner.PathTracker(self.path)
+        self.s = 0.0
         self.approach = self.config.final_approach * self.lookahead
         # A berth entered stern first: the goal heading opposes the path's last leg. A slip has
         # no room to turn in, so the boat first stops at a staging pose on the path, one hull
@@ -141,19 +169,14 @@ class Controller:
         # approach direction over the last hull length (the snap leg into the berth is short)
         d = self.path[-1] - self.tracker.point_at(max(self.tracker.length - v.length, 0.0))
         end_heading = math.atan2(d[1], d[0])
-        self.astern = math.cos(scenario.goal.pose[2] - end_heading) < -0.5
+        self.astern = math.cos(self.scenario.goal.pose[2] - end_heading) < -0.5
         self.staged = not self.astern
         self.s_stage = self.tracker.length
         if self.astern:
             legs = np.linalg.norm(np.diff(self.path, axis=0), axis=1)
             tail = float(np.sum(legs[-2:]))
             self.s_stage = max(self.tracker.length - tail - v.length, 0.0)
-        self.plan: np.ndarray | None = None
-        self.plan_age = 0
-        self.fallbacks = {"kept_warm_start": 0, "shifted_plan": 0, "controlled_stop": 0}
-        self.failures = 0
 
-    # -- map ----------------------------------------------------------------------------------
     def _mpc_obstacles(self) -> list[np.ndarray]:
         """Obstacles padded for the MPC's three circles.
 
@@ -163,7 +186,7 @@ class Controller:
         """
         goal_pts = geometry.reference_points(self.scenario.goal.pose, self.scenario.vessel.length)
         out = []
-        for obs in self.scenario.harbor.obstacles:
+        for obs in self.harbor.obstacles:
             poly = np.asarray(obs, float)
             from shapely.geometry import Point, Polygon
             shape = Polygon(poly)
@@ -180,6 +203,11 @@ class Controller:
     def _targets(self, eta: np.ndarray):
         v = self.scenario.vessel
         goal = np.asarray(self.scenario.goal.pose, float)
+        if self.holding:  # boxed in: stop and keep station where the hold began
+            w = dict(zip(WEIGHT_NAMES, self.weights))
+            hp = self.hold_pose
+            return (np.array([hp[0], hp[1], eta[2] + _wrap(hp[2] - eta[2])]), np.zeros(3),
+                    weights_vector(**w))
         if not self.staged:
             stage_xy = self.tracker.point_at(self.s_stage)
             err = float(np.hypot(*(eta[:2] - stage_xy)))
@@ -216,7 +244,7 @@ class Controller:
         out[: len(rows)] = rows
         return out
 
-    def _moving(self, eta: np.ndarray, nu: np.ndarray, t: float, traffic: Sequence[Traffic]):
+    def _moving(self, eta: np.ndarray, nu: np.ndarray, traffic: Sequence[Traffic]):
         s = self.config.sizes
         out = np.zeros((s.n_moving, 8))
         out[:, 4:6] = 1.0  # off slots: unit axes keep the CasADi expression finite
@@ -229,7 +257,7 @@ class Controller:
         ranked = []
         for i, tr in enumerate(traffic):
             a, b = geometry.inflate_ellipse_axes(tr.semi_axes, self.padding)
-            centre = tr.center_at(t)
+            centre = np.asarray(tr.center, float)  # a snapshot: the position now
             track = centre + ks[:, None] * np.asarray(tr.velocity)
             approach = float(np.min(np.linalg.norm(boat - track, axis=1))) - max(a, b)
             if approach < self.reach:
@@ -252,7 +280,7 @@ class Controller:
             eta0=eta, nu_prev=nu_prev, eta_f=eta_f, nu_ref=nu_ref, nu_min=self.nu_min,
             nu_max=self.nu_max, weights=weights, ref_offset=self.scenario.vessel.length / 3,
             boundary=self._boundary(eta[:2]), static=self.static.slots(order, s.n_static),
-            moving=self._moving(eta, nu_prev, t, traffic),
+            moving=self._moving(eta, nu_prev, traffic),
             path=self.tracker.window(self.s, s.n_path, spacing))
 
     # -- one step -----------------------------------------------------------------------------
@@ -277,8 +305,109 @@ class Controller:
         dv = np.asarray(self.config.stop_decel) * self.config.sizes.dt
         return np.clip(np.sign(nu_prev) * np.maximum(np.abs(nu_prev) - dv, 0.0), self.nu_min, self.nu_max)
 
+    # -- re-planning --------------------------------------------------------------------------
+    def _note(self, t: float, event: str, detail: str) -> None:
+        self.log.append({"t": float(t), "event": event, "detail": detail})
+
+    def _blocking(self, traffic: Sequence[Traffic]) -> list[int]:
+        """Stopped vessels whose padded true ellipse crosses the path ahead."""
+        from shapely.geometry import LineString
+
+        ahead = self.tracker.point_at(np.linspace(self.s, self.s + self.config.blocked_lookahead, 40))
+        line = LineString(ahead) if len(np.unique(ahead, axis=0)) > 1 else None
+        if line is None:
+            return []
+        out = []
+        for i, tr in enumerate(traffic):
+            if float(np.hypot(*tr.velocity)) >= self.config.stopped_speed:
+                continue
+            shape = geometry.ellipse_polygon(tr.center, tr.semi_axes, tr.heading).buffer(self.padding - 0.05)
+            if shape.intersects(line):
+                out.append(i)
+        return out
+
+    def _vessel_box(self, tr: Traffic) -> np.ndarray:
+        """The rectangle around a vessel's true ellipse: a 4-vertex convex obstacle for planning."""
+        a, b = tr.semi_axes
+        c, s_ = math.cos(tr.heading), math.sin(tr.heading)
+        local = np.array([[a, b], [-a, b], [-a, -b], [a, -b]])
+        return local @ np.array([[c, s_], [-s_, c]]) + np.asarray(tr.center, float)
+
+    def replan(self, eta, t: float, traffic: Sequence[Traffic], reason: str, avoid: Sequence[int] = ()) -> bool:
+        """Plan again from eta, treating the vessels in ``avoid`` as obstacles. False: no path."""
+        from .scenario import Harbor
+
+        h = self.harbor
+        boxes = tuple(tuple(map(tuple, self._vessel_box(traffic[i]))) for i in avoid)
+        plan_harbor = Harbor(boundary=h.boundary, obstacles=tuple(h.obstacles) + boxes,
+                             safety_margin=h.safety_margin,
+                             obstacle_names=tuple(h.obstacle_names or (None,) * len(h.obstacles))
+                             + tuple(traffic[i].name or f"vessel {i}" for i in avoid))
+        self._last_replan = t
+        try:
+            pmap = planner.padded_map(plan_harbor, self.scenario.vessel)
+            path = planner.plan_path(pmap, np.asarray(eta, float)[:2], self.scenario.goal.pose[:2])
+        except (planner.PlanningError, ValueError) as exc:
+            if not self.holding:  # while holding, retries fail quietly until one succeeds
+                self._note(t, "no_path", f"{reason}: {exc}")
+            return False
+        self._set_path(path)
+        self._vessel_obstacles = list(avoid)
+        self.replans += 1
+        self._note(t, "replan", f"{reason}; new path {self.tracker.length:.1f} m")
+        return True
+
+    def _hold(self, eta, t: float, why: str) -> None:
+        if not self.holding:
+            self.holding, self.hold_pose = True, np.asarray(eta, float).copy()
+            self._note(t, "hold", why)
+
+    def _release(self, t: float) -> None:
+        if self.holding:
+            self.holding = False
+            self._note(t, "resume", "a path exists again")
+
+    def update(self, eta, t: float, traffic: Sequence[Traffic] = (), harbor=None) -> None:
+        """Re-plan when the map changed, a stopped vessel blocks the path, or the boat drifted."""
+        cfg = self.config
+        if harbor is not None and harbor is not self.harbor:
+            self._set_map(harbor)
+            if self.replan(eta, t, traffic, "the harbor changed", self._stopped(traffic)):
+                self._release(t)
+            else:
+                self._hold(eta, t, "no path after the harbor changed")
+            return
+        if self.holding:
+            if t - self._last_replan >= cfg.hold_retry:
+                if self.replan(eta, t, traffic, "retry while holding", self._stopped(traffic)):
+                    self._release(t)
+            return
+        if t - self._last_replan < cfg.replan_min_interval:
+            return
+        blocking = self._blocking(traffic)
+        if blocking:
+            self._blocked_since = t if self._blocked_since is None else self._blocked_since
+            if t - self._blocked_since >= cfg.blocked_persist:
+                names = ", ".join(traffic[i].name or f"vessel {i}" for i in blocking)
+                self._blocked_since = None
+                if not self.replan(eta, t, traffic, f"path blocked by {names}", self._stopped(traffic)):
+                    self._hold(eta, t, f"every way blocked ({names})")
+            return
+        self._blocked_since = None
+        off = float(np.hypot(*(np.asarray(eta, float)[:2] - self.tracker.point_at(self.s))))
+        if off > cfg.drift_limit:
+            self.replan(eta, t, traffic, f"drifted {off:.1f} m off the path", self._stopped(traffic))
+            return
+        if self._vessel_obstacles and not any(i in self._stopped(traffic) for i in self._vessel_obstacles):
+            self.replan(eta, t, traffic, "the way cleared", self._stopped(traffic))
+
+    def _stopped(self, traffic: Sequence[Traffic]) -> list[int]:
+        return [i for i, tr in enumerate(traffic) if float(np.hypot(*tr.velocity)) < self.config.stopped_speed]
+
     def step(self, eta, nu_prev, t: float, traffic: Sequence[Traffic] = ()) -> StepResult:
         nu_prev = np.asarray(nu_prev, float)
+        if self.holding:
+            self.time_held += self.config.sizes.dt
         p = self.parameters(eta, nu_prev, t, traffic)
         shifted = self._shifted()
         warm = shifted if shifted is not None else np.tile(np.clip(nu_prev, self.nu_min, self.nu_max),

@@ -34,6 +34,12 @@ def write_outputs(run: RunResult, out_dir, animate: bool = False) -> dict:
     metrics = compute_metrics(run, clearances=clear)
 
     write_trajectory(run, out / "trajectory.csv")
+    # Extension: every world event, re-plan and hold, in time order.
+    with open(out / "events.csv", "w", encoding="utf-8", newline="\n") as f:
+        f.write("t,event,detail\n")
+        for e in getattr(run, "events", []):
+            detail = str(e["detail"]).replace('"', "'")
+            f.write(f'{float(e["t"]):.2f},{e["event"]},"{detail}"\n')
     # allow_nan=False: the contract has no NaN; a bug that produces one must fail loudly here.
     (out / "metrics.json").write_text(
         json.dumps(metrics, indent=2, allow_nan=False) + "\n", encoding="utf-8"

@@ -169,18 +169,25 @@ def plot_run(run: RunResult, metrics: dict | None = None, clearances=None) -> Fi
 
     # Traffic: the centre track over the run and the ellipse at a few times.
     if len(t):
-        ts = np.linspace(t[0], t[-1], TRAFFIC_SNAPSHOTS)
-        for j, vessel in enumerate(sc.traffic):
-            c = np.array([vessel.center_at(tk) for tk in (t[0], t[-1])])
+        ks = np.unique(np.linspace(0, len(t) - 1, TRAFFIC_SNAPSHOTS).round().astype(int))
+        for j in range(len(sc.traffic)):
+            c = np.array([run.traffic_at(k)[j].center for k in range(len(t))])
             ax.plot(c[:, 0], c[:, 1], color=_TRAFFIC, lw=1.0, ls=":", zorder=2,
                     label="traffic track" if j == 0 else None)
-            for i, tk in enumerate(ts):
-                alpha = 0.15 + 0.55 * i / max(len(ts) - 1, 1)
-                ax.add_patch(PolygonPatch(_xy(traffic_ellipse(vessel, tk)), closed=True,
+            for i, k in enumerate(ks):
+                vessel = run.traffic_at(k)[j]
+                alpha = 0.15 + 0.55 * i / max(len(ks) - 1, 1)
+                ax.add_patch(PolygonPatch(_xy(traffic_ellipse(vessel, 0.0)), closed=True,
                                           fc=_TRAFFIC, ec=_TRAFFIC, alpha=alpha, lw=0.8,
                                           zorder=2))
-                ax.text(*vessel.center_at(tk), f"{tk:.0f}", fontsize=6, ha="center",
+                ax.text(*vessel.center, f"{t[k]:.0f}", fontsize=6, ha="center",
                         va="center", color="k", zorder=5)
+        # obstacles that appeared during the run (events), hatched
+        base = {tuple(map(tuple, o)) for o in sc.harbor.obstacles}
+        extra = {tuple(map(tuple, o)) for k in range(len(t)) for o in run.harbor_at(k).obstacles} - base
+        for j, o in enumerate(sorted(extra)):
+            ax.add_patch(PolygonPatch(np.asarray(o), closed=True, fc="none", ec="k", hatch="///",
+                                      lw=1.0, zorder=3, label="appeared" if j == 0 else None))
 
     # The hull along the track, light, with the time of each outline.
     for k in _snapshot_indices(t, HULL_EVERY_S):
@@ -268,8 +275,8 @@ def animate_run(run: RunResult, path, fps: int = 10, max_frames: int = 300) -> N
                         alpha=0.8, zorder=6)
     ax.add_patch(hull)
     ellipses = []
-    for vessel in sc.traffic:
-        p = PolygonPatch(_xy(traffic_ellipse(vessel, t[0])), closed=True, fc=_TRAFFIC,
+    for vessel in run.traffic_at(0):
+        p = PolygonPatch(_xy(traffic_ellipse(vessel, 0.0)), closed=True, fc=_TRAFFIC,
                          ec=_TRAFFIC, alpha=0.5, zorder=5)
         ax.add_patch(p)
         ellipses.append(p)
@@ -287,8 +294,8 @@ def animate_run(run: RunResult, path, fps: int = 10, max_frames: int = 300) -> N
     with writer.saving(fig, str(Path(path)), dpi=80):
         for k in frames:
             hull.set_xy(_hull_xy(sc, eta[k]))
-            for p, vessel in zip(ellipses, sc.traffic):
-                p.set_xy(_xy(traffic_ellipse(vessel, t[k])))
+            for p, vessel in zip(ellipses, run.traffic_at(k)):
+                p.set_xy(_xy(traffic_ellipse(vessel, 0.0)))
             trail.set_data(eta[: k + 1, 0], eta[: k + 1, 1])
             pred = np.asarray(predictions[k], dtype=float) if k < len(predictions) else None
             if pred is not None and pred.ndim == 2 and pred.shape[0] and pred.shape[1] >= 2:

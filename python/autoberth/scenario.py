@@ -64,9 +64,27 @@ class Traffic:
     velocity: tuple[float, float]  # m/s, world frame
     semi_axes: tuple[float, float]  # m, (along, across) its heading, a >= b not required
     heading: float  # rad, major-axis direction
+    name: str | None = None
 
     def center_at(self, t: float) -> np.ndarray:
         return np.asarray(self.center) + t * np.asarray(self.velocity)
+
+
+@dataclass(frozen=True)
+class Event:
+    """A timed change of the true world (scenario extension ``[[events]]``).
+
+    kind "add_obstacle" (polygon, optional name), "remove_obstacle" (name), or "traffic"
+    (vessel index; new velocity and/or heading: a vessel stops, starts or turns).
+    """
+
+    at: float  # s
+    kind: str
+    polygon: Polygon | None = None
+    name: str | None = None
+    vessel: int | None = None
+    velocity: tuple[float, float] | None = None
+    heading: float | None = None  # rad
 
 
 @dataclass(frozen=True)
@@ -86,6 +104,7 @@ class Scenario:
     environment: Environment | None = None
     description: str = ""
     source: str = "<memory>"
+    events: tuple[Event, ...] = ()
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -163,6 +182,7 @@ def parse_scenario(doc: dict, source: str = "<memory>") -> Scenario:
         _parse_traffic(c, t, f"traffic[{i}]")
         for i, t in enumerate(c.array_of_tables(doc, "traffic", "traffic"))
     )
+    events = _parse_events(c, c.array_of_tables(doc, "events", "events"), harbor, traffic)
     env_doc = c.table(doc, "environment", "environment", default=None)
     environment = None if env_doc is None else _parse_environment(c, env_doc)
 
@@ -179,18 +199,20 @@ def parse_scenario(doc: dict, source: str = "<memory>") -> Scenario:
         environment=environment,
         description=description,
         source=source,
+        events=events,
     )
 
 
 # ---------------------------------------------------------------------------------------------
 # Sections
 
-_TOP_KEYS = ("name", "description", "vessel", "harbor", "start", "goal", "traffic",
+_EVENT_KEYS = ("at", "add_obstacle", "name", "remove_obstacle", "vessel", "velocity", "heading")
+_TOP_KEYS = ("name", "description", "vessel", "harbor", "start", "goal", "traffic", "events",
              "environment")
 _VESSEL_KEYS = ("length", "beam", "surge", "sway", "yaw_rate", "cruise_speed")
 _HARBOR_KEYS = ("boundary", "obstacles", "safety_margin")
 _GOAL_KEYS = ("pose", "position_tolerance", "heading_tolerance", "time_limit")
-_TRAFFIC_KEYS = ("center", "velocity", "semi_axes", "heading")
+_TRAFFIC_KEYS = ("center", "velocity", "semi_axes", "heading", "name")
 _ENVIRONMENT_KEYS = ("current", "wind")
 _OBSTACLE_KEYS = ("name", "vertices")
 _OBSTACLE_SUPPORT = "this release supports convex obstacles with 3 or 4 vertices"
@@ -281,7 +303,64 @@ def _parse_traffic(c: _Checker, d, key: str) -> Traffic:
         velocity=c.numbers(d, "velocity", f"{key}.velocity", 2, default=(0.0, 0.0)),
         semi_axes=axes,
         heading=float(np.deg2rad(c.number(d, "heading", f"{key}.heading", default=0.0))),
+        name=c.string(d, "name", f"{key}.name", default=None),
     )
+
+
+def _parse_events(c: "_Checker", items: list, harbor: Harbor, traffic: tuple) -> tuple[Event, ...]:
+    """[[events]]: exactly one of add_obstacle, remove_obstacle or vessel per entry."""
+    names = {n for n in harbor.obstacle_names if n}
+    vessel_names = {t.name: i for i, t in enumerate(traffic) if t.name}
+    events = []
+    for i, d in enumerate(items):
+        key = f"events[{i}]"
+        if not isinstance(d, dict):
+            c.fail(key, f"expected a table, got {_type_name(d)}")
+        c.keys(d, key, _EVENT_KEYS)
+        at = c.number(d, "at", f"{key}.at")
+        if at < 0:
+            c.fail(f"{key}.at", f"must be >= 0 s, got {at:g}")
+        actions = [a for a in ("add_obstacle", "remove_obstacle", "vessel") if a in d]
+        if len(actions) != 1:
+            c.fail(key, "needs exactly one of add_obstacle, remove_obstacle or vessel"
+                   + (f", got {', '.join(actions)}" if actions else ""))
+        action = actions[0]
+        for other in ("velocity", "heading"):
+            if other in d and action != "vessel":
+                c.fail(f"{key}.{other}", "only goes with vessel")
+        if "name" in d and action != "add_obstacle":
+            c.fail(f"{key}.name", "only goes with add_obstacle (remove_obstacle names its target)")
+        if action == "add_obstacle":
+            poly = c.polygon_value(d["add_obstacle"], f"{key}.add_obstacle")
+            if len(poly) not in (3, 4) or not geometry.is_convex(poly):
+                c.fail(f"{key}.add_obstacle", _OBSTACLE_SUPPORT)
+            name = c.string(d, "name", f"{key}.name", default=None)
+            if name:
+                names.add(name)
+            events.append(Event(at=at, kind="add_obstacle", polygon=poly, name=name))
+        elif action == "remove_obstacle":
+            name = c.string(d, "remove_obstacle", f"{key}.remove_obstacle")
+            if name not in names:
+                c.fail(f"{key}.remove_obstacle", f"no obstacle named {name!r}"
+                       + (f" (named: {', '.join(sorted(names))})" if names else ""))
+            events.append(Event(at=at, kind="remove_obstacle", name=name))
+        else:
+            v = d["vessel"]
+            if isinstance(v, str):
+                if v not in vessel_names:
+                    c.fail(f"{key}.vessel", f"no traffic vessel named {v!r}")
+                idx = vessel_names[v]
+            elif isinstance(v, int) and not isinstance(v, bool) and 0 <= v < len(traffic):
+                idx = v
+            else:
+                c.fail(f"{key}.vessel", f"must be a traffic index 0..{len(traffic) - 1} or a name, got {v!r}")
+            if "velocity" not in d and "heading" not in d:
+                c.fail(key, "a vessel event needs velocity and/or heading")
+            vel = c.numbers(d, "velocity", f"{key}.velocity", 2) if "velocity" in d else None
+            hd = c.number(d, "heading", f"{key}.heading") if "heading" in d else None
+            events.append(Event(at=at, kind="traffic", vessel=idx, velocity=vel,
+                                heading=None if hd is None else float(np.deg2rad(hd))))
+    return tuple(sorted(events, key=lambda e: e.at))
 
 
 def _parse_environment(c: _Checker, d: dict) -> Environment:

@@ -33,6 +33,25 @@ class RunResult:
     padded_boundary: np.ndarray
     predictions: list[np.ndarray] = field(default_factory=list)  # (N+1, 3) predicted poses per step
     reason: str = ""  # why the run ended: "docked", "time limit", "contact", ...
+    # The true world per row (empty for hand-built runs: then the scenario's constant-velocity
+    # traffic and fixed harbor are used).
+    traffic_log: list = field(default_factory=list)  # per row: tuple of Traffic snapshots
+    harbor_log: list = field(default_factory=list)  # per row: the Harbor in force
+    events: list = field(default_factory=list)  # {"t", "event", "detail"}: world events, re-plans, holds
+    replans: int = 0
+    time_held_s: float = 0.0
+
+    def traffic_at(self, k: int) -> tuple:
+        """Traffic snapshots (``center`` = position at row k's time)."""
+        if self.traffic_log:
+            return self.traffic_log[k]
+        from dataclasses import replace
+
+        t = float(self.t[k])
+        return tuple(replace(v, center=tuple(map(float, v.center_at(t)))) for v in self.scenario.traffic)
+
+    def harbor_at(self, k: int):
+        return self.harbor_log[k] if self.harbor_log else self.scenario.harbor
 
 
 def docked(scenario: Scenario, eta, nu, speed: float, yaw_rate: float) -> bool:
@@ -61,22 +80,29 @@ def run(scenario: Scenario, solver_name: str = "panoc", config=None, *, solver=N
     from .plants import KinematicPlant
     from .solvers import make_solver
 
+    from .world import World
+
     config = config or MpcConfig()
     sizes = config.sizes
     if solver is None:
         solver = make_solver(solver_name, sizes)
     ctrl = Controller(scenario, solver, config)
     plant = KinematicPlant(sizes.dt)
+    world = World(scenario)
     v = scenario.vessel
     eta = np.asarray(scenario.start, float)
     nu_prev = np.zeros(3)
     ts, etas, nus, solve_ms, status, preds = [0.0], [eta], [], [], [], []
+    events = world.advance(0.0)
+    traffic_log, harbor_log = [world.traffic(0.0)], [world.harbor]
     reason = "time limit"
     is_docked = False
     n_steps = int(np.ceil(scenario.goal.time_limit / sizes.dt))
     for k in range(n_steps):
         t = k * sizes.dt
-        res = ctrl.step(eta, nu_prev, t, scenario.traffic)
+        traffic = traffic_log[-1]
+        ctrl.update(eta, t, traffic, world.harbor)
+        res = ctrl.step(eta, nu_prev, t, traffic)
         solve_ms.append(res.outcome.solve_ms)
         status.append(res.outcome.status)
         if record_predictions:
@@ -86,23 +112,29 @@ def run(scenario: Scenario, solver_name: str = "panoc", config=None, *, solver=N
         eta = plant.step(eta, res.nu, sizes.dt)
         nu_prev = res.nu
         nus.append(res.nu)
-        ts.append(t + sizes.dt)
+        t_next = t + sizes.dt
+        ts.append(t_next)
         etas.append(eta)
+        events += world.advance(t_next)
+        traffic_log.append(world.traffic(t_next))
+        harbor_log.append(world.harbor)
         if progress is not None:
-            progress(t + sizes.dt, scenario.goal.time_limit)
+            progress(t_next, scenario.goal.time_limit)
         hull = geometry.hull_polygon(eta, v.length, v.beam)
-        ellipses = [traffic_ellipse(tr, t + sizes.dt) for tr in scenario.traffic]
-        if geometry.clearance(hull, scenario.harbor, ellipses) <= 0.0:
+        ellipses = [traffic_ellipse(tr, 0.0) for tr in traffic_log[-1]]
+        if geometry.clearance(hull, world.harbor, ellipses) <= 0.0:
             reason = "contact"
             break
-        if docked(scenario, eta, res.nu, config.docked_speed, config.docked_yaw_rate):
+        if not ctrl.holding and docked(scenario, eta, res.nu, config.docked_speed, config.docked_yaw_rate):
             reason, is_docked = "docked", True
             break
     nus.append(np.zeros(3))
+    log = sorted(events + ctrl.log, key=lambda e: e["t"])
     return RunResult(
         scenario=scenario, solver=getattr(solver, "name", solver_name), plant=plant.name,
         dt=sizes.dt, t=np.array(ts), eta=np.array(etas), nu=np.array(nus),
         solve_ms=np.array(solve_ms), solver_status=status, solver_failures=ctrl.failures,
         fallbacks=dict(ctrl.fallbacks), docked=is_docked, path=ctrl.path,
         padded_obstacles=list(ctrl.pmap.obstacles), padded_boundary=ctrl.pmap.boundary,
-        predictions=preds, reason=reason)
+        predictions=preds, reason=reason, traffic_log=traffic_log, harbor_log=harbor_log,
+        events=log, replans=ctrl.replans, time_held_s=ctrl.time_held)

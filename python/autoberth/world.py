@@ -1,0 +1,70 @@
+"""The true world of a run: traffic that moves (and stops or turns on events), obstacles that
+appear or go. The controller sees snapshots of it at the current time and nothing ahead."""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from .scenario import Event, Harbor, Scenario, Traffic
+
+
+class World:
+    """Piecewise constant-velocity traffic and a harbor that changes on timed events."""
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario
+        h = scenario.harbor
+        names = h.obstacle_names or (None,) * len(h.obstacles)
+        self._obstacles: list[tuple[str | None, tuple]] = list(zip(names, h.obstacles))
+        # per vessel: (time of the last change, position then, current Traffic with that velocity)
+        self._vessels = [(0.0, np.asarray(v.center, float), v) for v in scenario.traffic]
+        self._pending: list[Event] = sorted(scenario.events, key=lambda e: e.at)
+        self.version = 0  # bumps whenever the harbor changes
+        self._harbor = h
+
+    def advance(self, t: float) -> list[dict]:
+        """Apply every event due by time t; return a log entry for each."""
+        fired = []
+        while self._pending and self._pending[0].at <= t + 1e-9:
+            ev = self._pending.pop(0)
+            fired.append({"t": float(ev.at), "event": ev.kind, "detail": self._apply(ev)})
+        return fired
+
+    def _apply(self, ev: Event) -> str:
+        if ev.kind == "add_obstacle":
+            self._obstacles.append((ev.name, ev.polygon))
+            self._bump()
+            return f"obstacle {ev.name or len(self._obstacles) - 1!s} appears"
+        if ev.kind == "remove_obstacle":
+            before = len(self._obstacles)
+            self._obstacles = [(n, p) for n, p in self._obstacles if n != ev.name]
+            self._bump()
+            return f"obstacle {ev.name} removed" if len(self._obstacles) < before else f"{ev.name} was not there"
+        t0, p0, v = self._vessels[ev.vessel]
+        pos = p0 + (ev.at - t0) * np.asarray(v.velocity, float)
+        new = replace(v, velocity=tuple(ev.velocity) if ev.velocity is not None else v.velocity,
+                      heading=ev.heading if ev.heading is not None else v.heading)
+        self._vessels[ev.vessel] = (ev.at, pos, new)
+        label = v.name or f"vessel {ev.vessel}"
+        speed = float(np.hypot(*new.velocity))
+        return f"{label} {'stops' if speed < 1e-9 else 'changes course'} (speed {speed:.2f} m/s)"
+
+    def _bump(self) -> None:
+        self.version += 1
+        h = self.scenario.harbor
+        self._harbor = Harbor(boundary=h.boundary, obstacles=tuple(p for _, p in self._obstacles),
+                              safety_margin=h.safety_margin,
+                              obstacle_names=tuple(n for n, _ in self._obstacles))
+
+    @property
+    def harbor(self) -> Harbor:
+        return self._harbor
+
+    def traffic(self, t: float) -> tuple[Traffic, ...]:
+        """Snapshots at time t: ``center`` is the position at t, ``velocity`` the current one."""
+        out = []
+        for t0, p0, v in self._vessels:
+            pos = p0 + (t - t0) * np.asarray(v.velocity, float)
+            out.append(replace(v, center=(float(pos[0]), float(pos[1]))))
+        return tuple(out)
