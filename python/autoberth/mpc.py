@@ -357,9 +357,15 @@ class Controller:
         self._note(t, "replan", f"{reason}; new path {self.tracker.length:.1f} m")
         return True
 
-    def _hold(self, eta, t: float, why: str) -> None:
+    def _hold(self, eta, t: float, why: str, nu=None) -> None:
         if not self.holding:
-            self.holding, self.hold_pose = True, np.asarray(eta, float).copy()
+            # station where a stop within the deceleration limit ends, so the MPC's stop is as
+            # gentle as the controlled stop (u^2 / 2a ahead along the heading)
+            eta = np.asarray(eta, float)
+            u = 0.0 if nu is None else float(nu[0])
+            d = math.copysign(u * u / (2 * self.config.stop_decel[0]), u)
+            self.hold_pose = eta + np.array([d * math.cos(eta[2]), d * math.sin(eta[2]), 0.0])
+            self.holding = True
             self._note(t, "hold", why)
 
     def _release(self, t: float) -> None:
@@ -367,7 +373,7 @@ class Controller:
             self.holding = False
             self._note(t, "resume", "a path exists again")
 
-    def update(self, eta, t: float, traffic: Sequence[Traffic] = (), harbor=None) -> None:
+    def update(self, eta, t: float, traffic: Sequence[Traffic] = (), harbor=None, nu=None) -> None:
         """Re-plan when the map changed, a stopped vessel blocks the path, or the boat drifted."""
         cfg = self.config
         if harbor is not None and harbor is not self.harbor:
@@ -375,7 +381,7 @@ class Controller:
             if self.replan(eta, t, traffic, "the harbor changed", self._stopped(traffic)):
                 self._release(t)
             else:
-                self._hold(eta, t, "no path after the harbor changed")
+                self._hold(eta, t, "no path after the harbor changed", nu)
             return
         if self.holding:
             if t - self._last_replan >= cfg.hold_retry:
@@ -391,7 +397,7 @@ class Controller:
                 names = ", ".join(traffic[i].name or f"vessel {i}" for i in blocking)
                 self._blocked_since = None
                 if not self.replan(eta, t, traffic, f"path blocked by {names}", self._stopped(traffic)):
-                    self._hold(eta, t, f"every way blocked ({names})")
+                    self._hold(eta, t, f"every way blocked ({names})", nu)
             return
         self._blocked_since = None
         off = float(np.hypot(*(np.asarray(eta, float)[:2] - self.tracker.point_at(self.s))))
@@ -436,6 +442,9 @@ class Controller:
         if fallback:
             self.fallbacks[fallback] += 1
         nu = np.clip(self.plan[0], self.nu_min, self.nu_max)
+        if self.holding:  # a controlled stop: change the command by at most the stop deceleration
+            dv = np.asarray(self.config.stop_decel) * self.config.sizes.dt
+            nu = nu_prev + np.clip(nu - nu_prev, -dv, dv)
         if not np.all(np.isfinite(nu)):  # never send a non-finite command
             nu = self.controlled_stop(np.nan_to_num(nu_prev))
         return StepResult(nu=nu, plan=self.plan, outcome=outcome, fallback=fallback, params=p, warm=warm)

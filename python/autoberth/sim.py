@@ -101,7 +101,7 @@ def run(scenario: Scenario, solver_name: str = "panoc", config=None, *, solver=N
     for k in range(n_steps):
         t = k * sizes.dt
         traffic = traffic_log[-1]
-        ctrl.update(eta, t, traffic, world.harbor)
+        ctrl.update(eta, t, traffic, world.harbor, nu_prev)
         res = ctrl.step(eta, nu_prev, t, traffic)
         solve_ms.append(res.outcome.solve_ms)
         status.append(res.outcome.status)
