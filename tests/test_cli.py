@@ -84,3 +84,12 @@ def test_unknown_solver_is_a_clear_error(tmp_path):
 def test_plan_prints_the_path():
     r = autoberth("plan", "scenarios/small.toml")
     assert r.returncode == 0 and "path of" in r.stdout
+
+
+def test_table_docks_each_scenario_and_prints_one_row_each():
+    r = autoberth("table", "scenarios/small.toml", "scenarios/traffic/obstacle-appears.toml")
+    assert r.returncode == 0, r.stderr
+    rows = [ln for ln in r.stdout.splitlines() if ln.startswith("| ")]
+    assert rows[0].startswith("| scenario | docked")
+    assert rows[2].startswith("| small | True") and rows[3].startswith("| obstacle-appears | True")
+    assert rows[3].split("|")[9].strip() == "1"  # one re-plan when the barge appears

@@ -77,6 +77,42 @@ def cmd_bench(args) -> int:
                      closed_loop=not args.no_closed_loop)
 
 
+def cmd_table(args) -> int:
+    """Dock each scenario; print one markdown table (time lost = against the same run without
+    traffic and events)."""
+    from dataclasses import replace
+
+    from . import sim
+    from .metrics import compute_metrics
+    from .planner import PlanningError
+
+    rows = ["| scenario | docked | time s | time lost to traffic s | pos err m | heading err deg | "
+            "min clearance m | min distance per vessel m | re-plans | held s | solve median / p95 ms |",
+            "|---|---|---|---|---|---|---|---|---|---|---|"]
+    failed = 0
+    for path in args.scenarios:
+        sc = _load(path)
+        try:
+            m = compute_metrics(sim.run(sc, args.solver))
+            lost = None
+            if sc.traffic or sc.events:
+                free = compute_metrics(sim.run(replace(sc, traffic=(), events=()), args.solver))
+                if m["docked"] and free["docked"]:
+                    lost = m["time_to_dock_s"] - free["time_to_dock_s"]
+        except PlanningError as exc:
+            raise CliError(f"{path}: {exc}") from None
+        failed += not m["docked"] or m["collision"]
+        per = ", ".join(f"{d:.2f}" for d in m["min_clearance_per_vessel_m"]) or "—"
+        rows.append(
+            f"| {sc.name} | {m['docked']} | {m['time_to_dock_s'] or float('nan'):.1f} | "
+            f"{'—' if lost is None else f'{lost:.1f}'} | {m['final_position_error_m']:.3f} | "
+            f"{m['final_heading_error_deg']:.2f} | {m['min_clearance_m']:.2f} | {per} | {m['replans']} | "
+            f"{m['time_held_s']:.1f} | {m['solve_ms']['median']:.2f} / {m['solve_ms']['p95']:.2f} |")
+        print(f"  {sc.name}: {'docked' if m['docked'] else m['reason']}", file=sys.stderr)
+    print("\n".join(rows))
+    return EXIT_NOT_DOCKED if failed else 0
+
+
 def cmd_plan(args) -> int:
     from . import planner
 
@@ -109,6 +145,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", default="bench-out")
     b.add_argument("--no-closed-loop", action="store_true", help="skip the closed loops driven by each baseline")
     b.set_defaults(func=cmd_bench)
+    tb = sub.add_parser("table", help="dock several scenarios and print one markdown table")
+    tb.add_argument("scenarios", nargs="+")
+    tb.add_argument("--solver", default="panoc")
+    tb.set_defaults(func=cmd_table)
     p = sub.add_parser("plan", help="print the planned path of a scenario")
     p.add_argument("scenario")
     p.set_defaults(func=cmd_plan)
