@@ -91,5 +91,5 @@ def test_table_docks_each_scenario_and_prints_one_row_each():
     assert r.returncode == 0, r.stderr
     rows = [ln for ln in r.stdout.splitlines() if ln.startswith("| ")]
     assert rows[0].startswith("| scenario | docked")
-    assert rows[2].startswith("| small | True") and rows[3].startswith("| obstacle-appears | True")
-    assert rows[3].split("|")[9].strip() == "1"  # one re-plan when the barge appears
+    assert rows[1].startswith("| small | True") and rows[2].startswith("| obstacle-appears | True")
+    assert rows[2].split("|")[9].strip() == "1"  # one re-plan when the barge appears
