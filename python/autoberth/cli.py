@@ -71,7 +71,16 @@ def cmd_dock(args) -> int:
 def cmd_bench(args) -> int:
     from .bench import run_bench
 
+    from .ocp import Sizes
+
     scenarios = [_load(s) for s in args.scenarios]
+    default = Sizes()
+    if set(args.horizon) != {default.horizon} or set(args.static_slots) != {default.n_static}:
+        from .scaling import run_scaling
+
+        run_scaling(list(args.scenarios), args.horizon, args.static_slots, Path(args.out),
+                    log=lambda msg: print(f"scaling: {msg}", file=sys.stderr, flush=True))
+        return 0
     solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
     return run_bench(scenarios, solvers, horizons=args.horizon, out=Path(args.out),
                      closed_loop=not args.no_closed_loop)
@@ -141,7 +150,10 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="paired solver benchmark on the same problems")
     b.add_argument("scenarios", nargs="+", help="scenario TOML files")
     b.add_argument("--solvers", default="panoc,ipopt-ss,ipopt-ms,fatrop")
-    b.add_argument("--horizon", type=int, nargs="+", default=[40], help="horizon lengths N")
+    b.add_argument("--horizon", type=int, nargs="+", default=[40],
+                   help="horizon lengths N; other than 40 runs the scaling study (one solver built per size)")
+    b.add_argument("--static-slots", type=int, nargs="+", default=[16],
+                   help="static-obstacle slot counts; other than 16 runs the scaling study")
     b.add_argument("--out", default="bench-out")
     b.add_argument("--no-closed-loop", action="store_true", help="skip the closed loops driven by each baseline")
     b.set_defaults(func=cmd_bench)

@@ -10,7 +10,7 @@
 
 #![allow(clippy::needless_range_loop)]
 
-include!(concat!(env!("CARGO_MANIFEST_DIR"), "/../../build/solver/layout.rs"));
+include!(env!("AUTOBERTH_LAYOUT"));
 
 pub const NZ: usize = 3 * HORIZON;
 

@@ -1,0 +1,158 @@
+"""Scaling study: solve time against the horizon N and the number of static slots.
+
+One solver is generated and compiled per size into ``build/scaling/<tag>/`` (cached: the
+fingerprint of codegen skips unchanged sizes, cargo skips unchanged builds). Each size runs in
+its own process, because the generated C keeps its workspaces in global statics and two
+generated solvers cannot share one binary.
+
+    autoberth bench SCENARIO... --horizon 20 40 80 --static-slots 8 16 32
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .ocp import Sizes
+
+ROOT = Path(__file__).resolve().parents[2]
+WRAPPER = ROOT / "rust" / "autoberth-solver"
+
+
+def _build(sizes: Sizes, base: Path, log) -> dict:
+    """Generate and compile the extension for ``sizes``; return paths and timings."""
+    sys.path.insert(0, str(ROOT / "codegen"))
+    from generate import generate  # codegen/generate.py
+
+    d = base / sizes.tag()
+    t0 = time.perf_counter()
+    crate = generate(sizes, d)
+    t_gen = time.perf_counter() - t0
+    wrapper = d / "wrapper"
+    (wrapper / "src").mkdir(parents=True, exist_ok=True)
+    for f in ("build.rs", "Cargo.lock", "src/lib.rs", "src/native.rs"):
+        src, dst = WRAPPER / f, wrapper / f
+        if not dst.exists() or dst.read_bytes() != src.read_bytes():
+            shutil.copyfile(src, dst)
+    toml = (WRAPPER / "Cargo.toml").read_text().replace("../../build/solver/", "../")
+    if not (wrapper / "Cargo.toml").exists() or (wrapper / "Cargo.toml").read_text() != toml:
+        (wrapper / "Cargo.toml").write_text(toml)
+    env = dict(os.environ, AUTOBERTH_SOLVER_DIR=str(d), PYO3_PYTHON=sys.executable,
+               CARGO_TARGET_DIR=str(base / "target"))
+    log(f"compiling {sizes.tag()} ...")
+    t0 = time.perf_counter()
+    r = subprocess.run(["cargo", "build", "--release", "--offline", "--features", "pyo3/extension-module",
+                        "--manifest-path", str(wrapper / "Cargo.toml")],
+                       env=env, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"building {sizes.tag()} failed:\n{r.stderr[-2000:]}")
+    t_build = time.perf_counter() - t0
+    so = d / "_solver.abi3.so"
+    shutil.copyfile(base / "target" / "release" / "lib_solver.so", so)
+    info = json.loads((crate / "codegen.json").read_text())
+    return {"so": str(so), "codegen_s": round(t_gen, 2), "compile_s": round(t_build, 2),
+            "generated_c_bytes": info["generated_c_bytes"]}
+
+
+def _worker(so: str, sizes: Sizes, scenarios: list[str]) -> dict:
+    """Run inside a fresh process: load the per-size extension and dock each scenario."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("autoberth._solver", so)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    sys.modules["autoberth._solver"] = mod
+    import autoberth
+
+    autoberth._solver = mod
+    from . import sim
+    from .metrics import compute_metrics
+    from .mpc import MpcConfig
+    from .scenario import load_scenario
+    from .solvers.panoc import PanocSolver
+
+    ms, its, eval_us, grad_us, docked = [], [], [], [], []
+    for path in scenarios:
+        sc = load_scenario(path)
+        solver = PanocSolver(sizes)
+        rec = []
+        run = sim.run(sc, config=MpcConfig(sizes=sizes), solver=solver,
+                      on_step=lambda k, e, res: rec.append((res.outcome.iterations, res.params, res.warm)))
+        m = compute_metrics(run)
+        docked.append(bool(m["docked"]))
+        ms += list(run.solve_ms)
+        its += [r[0] for r in rec]
+        for _, p, warm in rec[:: max(len(rec) // 20, 1)]:
+            c, g = solver._solver.time_evaluations(np.ascontiguousarray(solver.form.scale(warm, p)), p, 200)
+            eval_us.append(c)
+            grad_us.append(g)
+    return {"median_ms": float(np.median(ms)), "p95_ms": float(np.percentile(ms, 95)),
+            "max_ms": float(np.max(ms)), "median_iterations": float(np.median(its)),
+            "cost_us": float(np.median(eval_us)), "gradient_us": float(np.median(grad_us)),
+            "docked": f"{sum(docked)}/{len(docked)}", "steps": len(ms)}
+
+
+def _fit(x, y) -> float | None:
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if len(x) < 2 or np.any(y <= 0):
+        return None
+    return float(np.polyfit(np.log(x), np.log(y), 1)[0])
+
+
+def run_scaling(scenarios: list[str], horizons, slots, out: Path, log=print) -> dict:
+    default = Sizes()
+    grid = sorted({(n, default.n_static) for n in horizons} | {(default.horizon, s) for s in slots})
+    base = ROOT / "build" / "scaling"
+    base.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for n, s in grid:
+        sizes = Sizes(horizon=n, n_static=s)
+        b = _build(sizes, base, log)
+        log(f"running {sizes.tag()} on {len(scenarios)} scenario(s) ...")
+        r = subprocess.run([sys.executable, "-m", "autoberth.scaling", "--worker", b["so"], str(n), str(s),
+                            *scenarios], capture_output=True, text=True,
+                           env=dict(os.environ, OPENBLAS_NUM_THREADS="1"))
+        if r.returncode != 0:
+            raise RuntimeError(f"scaling run {sizes.tag()} failed:\n{r.stderr[-2000:]}")
+        res = json.loads(r.stdout.strip().splitlines()[-1])
+        rows.append({"horizon": n, "n_static": s, **b, **res})
+    by_n = [r for r in rows if r["n_static"] == default.n_static]
+    by_s = [r for r in rows if r["horizon"] == default.horizon]
+    fits = {
+        "median_ms_vs_N": _fit([r["horizon"] for r in by_n], [r["median_ms"] for r in by_n]),
+        "gradient_us_vs_N": _fit([r["horizon"] for r in by_n], [r["gradient_us"] for r in by_n]),
+        "median_ms_vs_slots": _fit([r["n_static"] for r in by_s], [r["median_ms"] for r in by_s]),
+        "gradient_us_vs_slots": _fit([r["n_static"] for r in by_s], [r["gradient_us"] for r in by_s]),
+    }
+    doc = {"rows": rows, "fitted_exponents": fits, "scenarios": scenarios}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scaling.json").write_text(json.dumps(doc, indent=1))
+    lines = ["# Scaling: PANOC solve time against N and static slots", "",
+             f"Scenarios: {', '.join(Path(s).stem for s in scenarios)}. Closed loops driven by PANOC at each size.",
+             "", "| N | static slots | docked | median ms | p95 ms | max ms | median iterations | cost µs | "
+             "gradient µs | generated C KiB | codegen s | compile s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['horizon']} | {r['n_static']} | {r['docked']} | {r['median_ms']:.3f} | "
+                     f"{r['p95_ms']:.3f} | {r['max_ms']:.2f} | {r['median_iterations']:.0f} | "
+                     f"{r['cost_us']:.1f} | {r['gradient_us']:.1f} | {r['generated_c_bytes'] / 1024:.0f} | "
+                     f"{r['codegen_s']:.1f} | {r['compile_s']:.1f} |")
+    lines += ["", "Fitted exponents (time ∝ size^k, least squares on logs): " + ", ".join(
+        f"{k} = {'—' if v is None else f'{v:.2f}'}" for k, v in fits.items()), ""]
+    (out / "scaling.md").write_text("\n".join(lines))
+    print("\n".join(lines))
+    return doc
+
+
+if __name__ == "__main__":
+    if len(sys.argv) > 4 and sys.argv[1] == "--worker":
+        so, n, s = sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+        print(json.dumps(_worker(so, Sizes(horizon=n, n_static=s), sys.argv[5:])))
+    else:
+        raise SystemExit("usage: autoberth bench SCENARIO... --horizon N... --static-slots S...")
