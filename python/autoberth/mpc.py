@@ -9,7 +9,11 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from . import geometry, planner
-from .ocp import NU, WEIGHT_NAMES, Formulation, Sizes, weights_vector
+from shapely.geometry import Point
+from shapely.geometry import Polygon as ShapelyPolygon
+
+from .ocp import (BOUNDARY_ROW, HALFSPACES_PER_OBSTACLE, MOVING_SLOT, NU, STATIC_SLOT, WEIGHT_NAMES,
+                  Formulation, Sizes, weights_vector)
 from .scenario import Scenario, Traffic
 from .solvers.base import SolveOutcome, Solver
 
@@ -76,9 +80,9 @@ class StaticSlots:
         rows, scales, centres = [], [], []
         for poly in polygons:
             a, b = geometry.halfspaces(poly)
-            if len(b) == 3:  # triangles repeat one edge (4 half-spaces per slot)
+            if len(b) == HALFSPACES_PER_OBSTACLE - 1:  # triangles repeat one edge
                 a, b = np.vstack([a, a[:1]]), np.concatenate([b, b[:1]])
-            if len(b) != 4:
+            if len(b) != HALFSPACES_PER_OBSTACLE:
                 raise ValueError(f"MPC obstacle slots take 3 or 4 edges, got {len(b)}")
             c = np.mean(np.asarray(poly, float), axis=0)
             h = b - a @ c
@@ -87,7 +91,7 @@ class StaticSlots:
             scales.append(float(np.min(h) ** 2 / np.prod(h ** 2)))
             rows.append(np.column_stack([a, b]))
             centres.append(c)
-        self.rows = np.array(rows).reshape(-1, 4, 3)  # (n, 4, [a_x, a_y, b])
+        self.rows = np.array(rows).reshape(-1, HALFSPACES_PER_OBSTACLE, 3)  # (n, 4, [a_x, a_y, b])
         self.scales = np.array(scales)
         self.polygons = [np.asarray(p, float) for p in polygons]
 
@@ -99,11 +103,11 @@ class StaticSlots:
         return np.max(np.einsum("nmk,k->nm", a, np.asarray(q, float)) - b, axis=1)
 
     def slots(self, idx: Sequence[int], n_slots: int) -> np.ndarray:
-        out = np.zeros((n_slots, 14))
+        out = np.zeros((n_slots, STATIC_SLOT))
         for j, i in enumerate(idx[:n_slots]):
-            out[j, :12] = self.rows[i].ravel()
-            out[j, 12] = self.scales[i]
-            out[j, 13] = 1.0
+            out[j, : 3 * HALFSPACES_PER_OBSTACLE] = self.rows[i].ravel()
+            out[j, 3 * HALFSPACES_PER_OBSTACLE] = self.scales[i]
+            out[j, STATIC_SLOT - 1] = 1.0
         return out
 
 
@@ -131,7 +135,6 @@ class Controller:
         self.lookahead = max(v.cruise_speed * self.horizon_time, 2.0)
         self.reach = max(abs(v.surge[0]), abs(v.surge[1])) * self.horizon_time + v.length / 2
         self.weights = weights_vector(**{**DEFAULT_WEIGHTS, **self.config.weights})
-        self.harbor = scenario.harbor
         self._set_map(scenario.harbor)
         if path is None:
             path = planner.plan_path(self.pmap, scenario.start[:2], scenario.goal.pose[:2])
@@ -188,8 +191,7 @@ class Controller:
         out = []
         for obs in self.harbor.obstacles:
             poly = np.asarray(obs, float)
-            from shapely.geometry import Point, Polygon
-            shape = Polygon(poly)
+            shape = ShapelyPolygon(poly)
             d = min(shape.distance(Point(*q)) for q in goal_pts)
             pad = min(self.padding, max(d - 0.05, 0.0))
             out.append(geometry.pad_convex(poly, pad) if pad > 0 else geometry.orient_ccw(poly))
@@ -240,13 +242,13 @@ class Controller:
         if len(rows) > n:  # keep the edges nearest the boat
             h = rows[:, 2] - rows[:, :2] @ q
             rows = rows[np.argsort(h)[:n]]
-        out = np.zeros((n, 4))
+        out = np.zeros((n, BOUNDARY_ROW))
         out[: len(rows)] = rows
         return out
 
     def _moving(self, eta: np.ndarray, nu: np.ndarray, traffic: Sequence[Traffic]):
         s = self.config.sizes
-        out = np.zeros((s.n_moving, 8))
+        out = np.zeros((s.n_moving, MOVING_SLOT))
         out[:, 4:6] = 1.0  # off slots: unit axes keep the CasADi expression finite
         if not traffic:
             return out
