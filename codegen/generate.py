@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import logging
 import shutil
 import sys
 import time
@@ -76,6 +77,27 @@ def layout_rs(sizes: Sizes) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _sync(src: Path, dst: Path) -> int:
+    """Make dst mirror src, touching only files whose content differs. Returns how many."""
+    changed = 0
+    keep = {".fingerprint", "codegen.json"}
+    for f in src.rglob("*"):
+        if f.is_file():
+            target = dst / f.relative_to(src)
+            if not target.exists() or target.read_bytes() != f.read_bytes():
+                target.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(f, target)
+                changed += 1
+    for f in list(dst.rglob("*")):
+        rel = f.relative_to(dst)
+        if rel.parts[0] in (src.name, "target") or not f.is_file() or f.name in keep:
+            continue
+        if not (src / rel).exists():
+            f.unlink()
+            changed += 1
+    return changed
+
+
 def generate(sizes: Sizes, out: Path, force: bool = False) -> Path:
     """Emit the solver crate for ``sizes`` into ``out/autoberth_mpc``; return the crate path."""
     import opengen as og
@@ -115,20 +137,29 @@ def generate(sizes: Sizes, out: Path, force: bool = False) -> Path:
                      .with_initial_tolerance(1e-5)
                      .with_lbfgs_memory(10)
                      .with_max_inner_iterations(500))
-    if crate.exists():
-        shutil.rmtree(crate)
-    builder = og.builder.OpEnOptimizerBuilder(problem, meta, build_config, solver_config)
+    # Generate into a staging folder, then copy over only the files whose bytes changed, so
+    # that an unchanged formulation leaves mtimes alone and cargo does not recompile the C.
+    staging = out / ".staging"
+    if staging.exists():
+        shutil.rmtree(staging)
+    staging.mkdir(parents=True)
+    builder = og.builder.OpEnOptimizerBuilder(problem, meta,
+                                              build_config.with_build_directory(str(staging)),
+                                              solver_config)
     builder.with_generate_not_build_flag(True)
-    builder.with_verbosity_level(0) if hasattr(builder, "with_verbosity_level") else None
+    builder.with_verbosity_level(logging.WARNING)  # our own lines say what happens
     builder.build()
-    _make_deterministic(crate)
-    (out / "layout.rs").write_text(layout_rs(sizes))
-    stamp.write_text(fp + "\n")
+    _make_deterministic(staging / OPTIMIZER_NAME)
+    (staging / "layout.rs").write_text(layout_rs(sizes))
+    changed = _sync(staging, out)
+    shutil.rmtree(staging)
     size = sum(f.stat().st_size for f in crate.rglob("*.c"))
     (crate / "codegen.json").write_text(json.dumps({
         "sizes": sizes.__dict__, "n_parameters": form.layout.size, "n_decision": n,
-        "generated_c_bytes": size, "seconds": round(time.perf_counter() - t0, 2),
+        "generated_c_bytes": size,
     }, indent=2) + "\n")
+    stamp.write_text(fp + "\n")
+    print(f"codegen: {changed} file(s) changed")
     print(f"codegen: wrote {crate} ({size / 1024:.0f} KiB of C) in {time.perf_counter() - t0:.1f} s")
     return crate
 
