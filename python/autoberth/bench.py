@@ -22,6 +22,7 @@ from .ocp import Formulation, Sizes
 from .solvers import make_solver
 
 DRIVER = "panoc"
+FAILED = frozenset({"not_finite", "cost_error", "error", "infeasible"})
 ABS_SLACK = 1e-3  # cost units: "within 1 %" also passes within this absolute slack (tiny costs)
 
 
@@ -106,7 +107,7 @@ def summarize(records: list[dict], names: list[str]) -> dict:
     summary = {}
     for name in names:
         times, ratios, within, within_abs, within_big = [], [], [], [], []
-        failures, viol, iters = 0, [], []
+        failures, capped, viol, iters = 0, 0, [], []
         for rec in records:
             s = rec["solvers"].get(name)
             d = rec["solvers"].get(DRIVER)
@@ -115,8 +116,10 @@ def summarize(records: list[dict], names: list[str]) -> dict:
             times.append(s["wall_ms"])
             iters.append(s["iterations"])
             viol.append(s["bound_violation"])
-            if s["status"] != "converged" or s["cost"] is None:
-                failures += 1
+            if s["status"] in FAILED or s["cost"] is None or s["bound_violation"] > 1e-6:
+                failures += 1  # no usable plan
+            elif s["status"] != "converged":
+                capped += 1  # stopped by its iteration or time cap: the best iterate, usable
             if d["wall_ms"] > 0:
                 ratios.append(s["wall_ms"] / d["wall_ms"])
             if s["cost"] is not None and d["cost"] is not None:
@@ -130,6 +133,7 @@ def summarize(records: list[dict], names: list[str]) -> dict:
             "steps": len(times),
             "median_ms": st["median"], "p95_ms": st["p95"], "max_ms": st["max"],
             "failures": failures,
+            "capped": capped,
             "median_iterations": float(np.median(iters)) if iters else None,
             "max_bound_violation": float(max(viol)) if viol else None,
             "median_ratio_to_panoc": float(np.median(ratios)) if ratios else None,
@@ -161,9 +165,9 @@ def _markdown(prov: dict, summary: dict, closed: dict, names: list[str], records
              "Paired: every solver gets PANOC's parameters and warm start at every step; costs are the "
              "one CasADi cost function evaluated at each solver's plan.", "",
              "| solver | steps | median ms | p95 ms | max ms | ratio to PANOC (median of pairs) | "
-             "failures | cost within 1 % | within 1 % or 1e-3 | within 1 % where cost ≥ 1e-3 | "
+             "failures | capped | cost within 1 % | within 1 % or 1e-3 | within 1 % where cost ≥ 1e-3 | "
              "max bound violation |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
 
     def f(x, fmt="{:.3f}"):
         return "—" if x is None else fmt.format(x)
@@ -171,7 +175,7 @@ def _markdown(prov: dict, summary: dict, closed: dict, names: list[str], records
     for n in names:
         s = summary[n]
         lines.append(f"| {n} | {s['steps']} | {f(s['median_ms'])} | {f(s['p95_ms'])} | {f(s['max_ms'])} | "
-                     f"{f(s['median_ratio_to_panoc'], '{:.1f}×')} | {s['failures']} | "
+                     f"{f(s['median_ratio_to_panoc'], '{:.1f}×')} | {s['failures']} | {s['capped']} | "
                      f"{f(s['cost_within_1pct'], '{:.1%}')} | {f(s['cost_within_1pct_or_1e-3'], '{:.1%}')} | "
                      f"{f(s['cost_within_1pct_where_cost_ge_1e-3'], '{:.1%}')} ({s['steps_cost_ge_1e-3']}) | "
                      f"{f(s['max_bound_violation'], '{:.1e}')} |")

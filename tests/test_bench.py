@@ -1,0 +1,66 @@
+"""The benchmark: output structure, and ratios computed from paired records (no timing asserted)."""
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from autoberth.bench import run_bench, summarize
+from autoberth.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _rec(step, panoc_ms, other_ms, panoc_cost, other_cost, status="converged"):
+    return {"scenario": "s", "step": step, "t": step * 0.25, "solvers": {
+        "panoc": {"wall_ms": panoc_ms, "cpu_ms": panoc_ms, "iterations": 5, "status": "converged",
+                  "cost": panoc_cost, "bound_violation": 0.0},
+        "other": {"wall_ms": other_ms, "cpu_ms": other_ms, "iterations": 3, "status": status,
+                  "cost": other_cost, "bound_violation": 0.0}}}
+
+
+def test_ratios_are_medians_of_per_step_pairs_not_ratios_of_medians():
+    # per-step ratios 10, 1, 1: their median is 1; the ratio of medians would be 2/1 = 2
+    recs = [_rec(0, 1.0, 10.0, 1.0, 1.0), _rec(1, 2.0, 2.0, 1.0, 1.0), _rec(2, 4.0, 4.0, 1.0, 1.0)]
+    s = summarize(recs, ["panoc", "other"])
+    assert s["other"]["median_ratio_to_panoc"] == pytest.approx(1.0)
+    assert s["other"]["median_ms"] == pytest.approx(4.0)
+    assert s["panoc"]["median_ratio_to_panoc"] == pytest.approx(1.0)
+
+
+def test_cost_tests_relative_and_with_absolute_slack():
+    recs = [_rec(0, 1, 1, 1.005, 1.0),  # within 1 %
+            _rec(1, 1, 1, 1.02, 1.0),  # 2 % worse
+            _rec(2, 1, 1, 0.5, 1.0),  # better
+            _rec(3, 1, 1, 2e-4, 1e-5)]  # tiny costs: fails 1 %, passes the 1e-3 slack
+    s = summarize(recs, ["panoc", "other"])["other"]
+    assert s["cost_within_1pct"] == pytest.approx(2 / 4)
+    assert s["cost_within_1pct_or_1e-3"] == pytest.approx(3 / 4)
+    assert s["cost_within_1pct_where_cost_ge_1e-3"] == pytest.approx(2 / 3)
+    assert s["steps_cost_ge_1e-3"] == 3
+
+
+def test_failures_and_capped_solves_are_told_apart():
+    recs = [_rec(0, 1, 1, 1, 1, status="max_iterations"), _rec(1, 1, 1, 1, None, status="error")]
+    s = summarize(recs, ["panoc", "other"])["other"]
+    assert s["capped"] == 1 and s["failures"] == 1
+
+
+def test_bench_smoke_writes_paired_records_and_summary(tmp_path):
+    sc = load_scenario(ROOT / "scenarios" / "small.toml")
+    sc = replace(sc, goal=replace(sc.goal, time_limit=4.0))  # 16 MPC steps
+    assert run_bench([sc], ["panoc", "ipopt-ms"], out=tmp_path, closed_loop=False) == 0
+    doc = json.loads((tmp_path / "bench.json").read_text())
+    assert doc["provenance"]["build_profile"] == "release"
+    assert doc["provenance"]["OPENBLAS_NUM_THREADS"] == "1"
+    steps = doc["steps"]
+    assert len(steps) == 16 and all(set(r["solvers"]) == {"panoc", "ipopt-ms"} for r in steps)
+    for key in ("median_ms", "p95_ms", "max_ms", "failures", "median_ratio_to_panoc", "cost_within_1pct"):
+        assert key in doc["summary"]["ipopt-ms"]
+    ratios = [r["solvers"]["ipopt-ms"]["wall_ms"] / r["solvers"]["panoc"]["wall_ms"] for r in steps]
+    assert doc["summary"]["ipopt-ms"]["median_ratio_to_panoc"] == pytest.approx(float(np.median(ratios)))
+    for png in ("solve_time_cdf.png", "solve_time_along_run.png", "cost_gaps.png"):
+        assert (tmp_path / png).read_bytes()[:4] == b"\x89PNG"
+    md = (tmp_path / "bench.md").read_text()
+    assert "| ipopt-ms | 16 |" in md
