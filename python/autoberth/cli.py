@@ -43,6 +43,9 @@ def cmd_dock(args) -> int:
 
     if args.solver not in SOLVER_NAMES:
         raise CliError(f"--solver: unknown solver {args.solver!r}; choose one of {', '.join(SOLVER_NAMES)}")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out: {args.out} is a file, not a folder")
     scenario = _load(args.scenario)
     with _progress() as bar:
         task = bar.add_task(f"docking {scenario.name}", total=scenario.goal.time_limit)
@@ -72,7 +75,11 @@ def cmd_bench(args) -> int:
     from .bench import run_bench
 
     from .ocp import Sizes
+    from .solvers import SOLVER_NAMES
 
+    unknown = [n for n in args.solvers.split(",") if n.strip() and n.strip() not in SOLVER_NAMES]
+    if unknown:
+        raise CliError(f"--solvers: unknown solver {unknown[0].strip()!r}; choose one of {', '.join(SOLVER_NAMES)}")
     scenarios = [_load(s) for s in args.scenarios]
     default = Sizes()
     if set(args.horizon) != {default.horizon} or set(args.static_slots) != {default.n_static}:
@@ -126,8 +133,8 @@ def cmd_plan(args) -> int:
     from . import planner
 
     scenario = _load(args.scenario)
-    pmap = planner.padded_map(scenario.harbor, scenario.vessel)
     try:
+        pmap = planner.padded_map(scenario.harbor, scenario.vessel)
         path = planner.plan_path(pmap, scenario.start[:2], scenario.goal.pose[:2])
     except planner.PlanningError as exc:
         raise CliError(f"{args.scenario}: {exc}") from None

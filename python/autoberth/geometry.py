@@ -38,13 +38,85 @@ __all__ = [
 
 # Relative tolerance for "zero" cross products and areas, scaled by the polygon's size.
 _EPS = 1e-12
+# m: the largest polygon coordinate accepted (10^6 km; also the bound on start, goal and path
+# points in planner.py). Far beyond any harbor, even in UTM coordinates (northings up to 1e7 m),
+# and small enough that squared distances and cross products stay far from float overflow.
+# Poses given to the hull functions only need to be finite: scenario.py checks huge poses with
+# them and reports how far the hull sticks out.
+MAX_COORD = 1e9
 
 
 def _as_vertices(vertices) -> np.ndarray:
-    v = np.asarray(vertices, dtype=float)
+    try:
+        v = np.asarray(vertices, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError("vertices must be an (m, 2) array of numbers") from None
+    if v.size == 0:
+        v = v.reshape(0, 2)  # an empty list: a polygon with no vertices
     if v.ndim != 2 or v.shape[1] != 2:
         raise ValueError(f"vertices must have shape (m, 2), got {v.shape}")
     return v
+
+
+def _coordinate_problem(v: np.ndarray) -> str | None:
+    """Why an (m, 2) vertex array has unusable coordinates (non-finite or huge), or None."""
+    bad = ~np.isfinite(v)
+    if bad.any():
+        i = int(np.argmax(bad.any(axis=1)))
+        return f"vertex {i} is ({v[i, 0]:g}, {v[i, 1]:g}): coordinates must be finite numbers"
+    big = np.abs(v) > MAX_COORD
+    if big.any():
+        i = int(np.argmax(big.any(axis=1)))
+        return (f"vertex {i} is ({v[i, 0]:g}, {v[i, 1]:g}): coordinates must be within "
+                f"{MAX_COORD:g} m of the origin")
+    return None
+
+
+def _checked_vertices(vertices, what: str, min_vertices: int = 3) -> np.ndarray:
+    """An (m, 2) float array of finite, not huge coordinates with m >= min_vertices, else
+    ValueError naming ``what`` and the offending value."""
+    try:
+        v = _as_vertices(vertices)
+    except ValueError as exc:
+        raise ValueError(f"{what}: {exc}") from None
+    if len(v) < min_vertices:
+        raise ValueError(f"{what}: needs at least {min_vertices} vertices, got {len(v)}")
+    problem = _coordinate_problem(v)
+    if problem is not None:
+        raise ValueError(f"{what}: {problem}")
+    return v
+
+
+def _real(x, what: str) -> float:
+    """x as a finite float (not a bool or a string), else ValueError naming ``what``."""
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{what} must be a number, got {x!r}")
+    x = float(x)
+    if not math.isfinite(x):
+        raise ValueError(f"{what} must be a finite number, got {x}")
+    return x
+
+
+def _positive(x, what: str) -> float:
+    x = _real(x, what)
+    if not x > 0:
+        raise ValueError(f"{what} must be > 0, got {x:g}")
+    return x
+
+
+def _point(p, what: str, n: int = 2, limit: float | None = MAX_COORD) -> np.ndarray:
+    """n finite numbers (x, y[, psi]), with |x|, |y| <= limit unless None, else ValueError."""
+    try:
+        a = np.asarray(p, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be {n} numbers, got {p!r}") from None
+    if a.shape != (n,):
+        raise ValueError(f"{what} must be {n} numbers, got {a.size}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{what} must be finite numbers, got {a.tolist()}")
+    if limit is not None and np.any(np.abs(a[:2]) > limit):
+        raise ValueError(f"{what} must lie within {limit:g} m of the origin, got {a.tolist()}")
+    return a
 
 
 def _fmt(x: float) -> str:
@@ -61,6 +133,8 @@ def hull_radius(length: float, beam: float) -> float:
 
     Each reference point covers a length L/3 of hull, so R = sqrt((L/6)^2 + (B/2)^2).
     """
+    length = _positive(length, "hull length")
+    beam = _positive(beam, "hull beam")
     return math.hypot(length / 6.0, beam / 2.0)
 
 
@@ -73,7 +147,8 @@ def reference_points(pose, length: float) -> np.ndarray:
         Rows ``[p_bow, p_centre, p_stern]``: ``(x, y) + (L/3)(cos psi, sin psi)``, ``(x, y)``,
         ``(x, y) - (L/3)(cos psi, sin psi)``.
     """
-    x, y, psi = (float(c) for c in pose)
+    x, y, psi = (float(c) for c in _point(pose, "pose", 3, limit=None))
+    length = _positive(length, "hull length")
     centre = np.array([x, y])
     ahead = (length / 3.0) * np.array([math.cos(psi), math.sin(psi)])
     return np.stack([centre + ahead, centre, centre - ahead])
@@ -81,7 +156,9 @@ def reference_points(pose, length: float) -> np.ndarray:
 
 def hull_polygon(pose, length: float, beam: float) -> ShapelyPolygon:
     """The real L x B hull rectangle centred at (x, y), rotated by psi (counter-clockwise)."""
-    x, y, psi = (float(c) for c in pose)
+    x, y, psi = (float(c) for c in _point(pose, "pose", 3, limit=None))
+    length = _positive(length, "hull length")
+    beam = _positive(beam, "hull beam")
     c, s = math.cos(psi), math.sin(psi)
     body = np.array(
         [[length / 2, -beam / 2], [length / 2, beam / 2], [-length / 2, beam / 2],
@@ -98,6 +175,9 @@ def hull_polygon(pose, length: float, beam: float) -> ShapelyPolygon:
 def signed_area(vertices) -> float:
     """Shoelace area: positive for counter-clockwise vertices, negative for clockwise."""
     v = _as_vertices(vertices)
+    problem = _coordinate_problem(v)
+    if problem is not None:
+        raise ValueError(f"signed_area: {problem}")
     x, y = v[:, 0], v[:, 1]
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
@@ -129,6 +209,9 @@ def is_convex(vertices) -> bool:
     m = len(v)
     if m < 3:
         return False
+    problem = _coordinate_problem(v)
+    if problem is not None:
+        raise ValueError(f"is_convex: {problem}")
     tol = _EPS * max(_scale(v), 1.0) ** 2
     turns = np.array([_cross(v[i - 1], v[i], v[(i + 1) % m]) for i in range(m)])
     if np.all(turns > tol):
@@ -186,6 +269,8 @@ def check_simple_polygon(vertices) -> str | None:
         return "expected a list of [x, y] vertices"
     if not np.all(np.isfinite(v)):
         return "coordinates must be finite numbers"
+    if np.any(np.abs(v) > MAX_COORD):
+        return _coordinate_problem(v)
     if len(v) >= 2 and np.array_equal(v[0], v[-1]):
         v = v[:-1]
     m = len(v)
@@ -219,10 +304,17 @@ def check_simple_polygon(vertices) -> str | None:
     return None
 
 
+def _short(v: np.ndarray) -> str:
+    """Vertices for a message: all of them when few, else the count."""
+    if len(v) > 6:
+        return f"{len(v)} vertices"
+    return "[" + ", ".join(f"({_fmt(x)}, {_fmt(y)})" for x, y in v) + "]"
+
+
 def _require_convex_ccw(vertices, what: str) -> np.ndarray:
-    v = _as_vertices(vertices)
+    v = _checked_vertices(vertices, what)
     if not is_convex(v):
-        raise ValueError(f"{what} needs a strictly convex polygon")
+        raise ValueError(f"{what} needs a strictly convex polygon, got {_short(v)}")
     return orient_ccw(v)
 
 
@@ -269,6 +361,7 @@ def pad_convex(vertices, distance: float) -> np.ndarray:
         If the polygon is not convex, or shrinking it collapses it (an edge flips over).
     """
     v = _require_convex_ccw(vertices, "pad_convex")
+    distance = _real(distance, "pad_convex distance")
     A, b = halfspaces(v)
     b = b + distance
     m = len(v)
@@ -299,12 +392,26 @@ def ellipse_polygon(center, semi_axes, heading: float, n: int = 72) -> ShapelyPo
     so the polygon is inscribed: it is inside the ellipse by at most ``a (1 - cos(pi / n))``,
     under 1 cm for n = 72 and an 8 m semi-axis.
     """
-    a, b = (float(s) for s in semi_axes)
+    centre = _point(center, "ellipse centre", limit=None)
+    a, b = _semi_axes(semi_axes)
+    heading = _real(heading, "ellipse heading")
+    if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or n < 3:
+        raise ValueError(f"ellipse_polygon needs an integer n >= 3 vertices, got {n!r}")
     t = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
     local = np.stack([a * np.cos(t), b * np.sin(t)], axis=1)
     c, s = math.cos(heading), math.sin(heading)
     rot = np.array([[c, -s], [s, c]])
-    return ShapelyPolygon(local @ rot.T + np.asarray(center, dtype=float))
+    return ShapelyPolygon(local @ rot.T + centre)
+
+
+def _semi_axes(semi_axes) -> tuple[float, float]:
+    try:
+        a, b = (float(s) for s in np.asarray(semi_axes, dtype=float).reshape(-1))
+    except (TypeError, ValueError):
+        raise ValueError(f"semi-axes must be two numbers, got {semi_axes!r}") from None
+    if not (math.isfinite(a) and math.isfinite(b) and a > 0 and b > 0):
+        raise ValueError(f"semi-axes must be positive finite numbers, got ({a:g}, {b:g})")
+    return a, b
 
 
 def inflate_ellipse_axes(semi_axes, distance: float) -> tuple[float, float]:
@@ -324,10 +431,8 @@ def inflate_ellipse_axes(semi_axes, distance: float) -> tuple[float, float]:
     distance : float
         d >= 0, metres.
     """
-    a, b = (float(s) for s in semi_axes)
-    d = float(distance)
-    if not (a > 0 and b > 0):
-        raise ValueError(f"semi-axes must be positive, got ({a:g}, {b:g})")
+    a, b = _semi_axes(semi_axes)
+    d = _real(distance, "inflation distance")
     if d < 0:
         raise ValueError(f"inflation distance must be >= 0, got {d:g}")
     if d == 0:
@@ -365,12 +470,21 @@ def _hull_vertices(shape) -> np.ndarray:
     return np.asarray(shapely.convex_hull(shape).exterior.coords)[:-1]
 
 
+def _require_shapes(*shapes) -> None:
+    for shape in shapes:
+        if not isinstance(shape, shapely.Geometry):
+            raise ValueError(f"expected a shapely geometry, got {type(shape).__name__}")
+        if shape.is_empty:
+            raise ValueError("expected a non-empty shapely geometry, got an empty one")
+
+
 def penetration_depth(a, b) -> float:
     """How far two overlapping shapes interpenetrate, in metres (0 if they do not overlap).
 
     The minimum translation distance of their convex hulls (separating-axis theorem): exact for
     convex shapes, which is all this release uses.
     """
+    _require_shapes(a, b)
     if not a.intersects(b):
         return 0.0
     return _sat_depth(_hull_vertices(a), _hull_vertices(b))
@@ -378,6 +492,7 @@ def penetration_depth(a, b) -> float:
 
 def signed_distance(hull, shape) -> float:
     """Distance between two shapes, or minus their penetration depth when they overlap."""
+    _require_shapes(hull, shape)
     d = float(hull.distance(shape))
     return d if d > 0 else 0.0 - penetration_depth(hull, shape)  # 0.0 -, so never -0.0
 
@@ -390,7 +505,8 @@ def boundary_clearance(hull, boundary) -> float:
     convex function).
     """
     if not isinstance(boundary, ShapelyPolygon):
-        boundary = ShapelyPolygon(boundary)
+        boundary = ShapelyPolygon(_checked_vertices(boundary, "boundary"))
+    _require_shapes(hull, boundary)
     if boundary.covers(hull):
         return float(boundary.exterior.distance(hull))
     corners = np.asarray(hull.exterior.coords)[:-1]

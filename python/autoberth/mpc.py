@@ -51,6 +51,14 @@ class MpcConfig:
     hold_retry: float = 3.0  # s between re-plan attempts while holding
 
     def __post_init__(self) -> None:
+        for name in ("transit_psi_weight", "final_approach", "docked_speed", "docked_yaw_rate",
+                     "reach_margin", "replan_min_interval", "blocked_persist", "blocked_lookahead",
+                     "stopped_speed", "drift_limit", "hold_retry"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"MpcConfig.{name} must be a finite number >= 0, got {value!r}")
+        if len(self.stop_decel) != 3 or not all(math.isfinite(a) and a > 0 for a in self.stop_decel):
+            raise ValueError(f"MpcConfig.stop_decel must be 3 finite numbers > 0, got {self.stop_decel!r}")
         unknown = set(self.weights) - set(WEIGHT_NAMES)
         if unknown:
             raise ValueError(f"unknown MPC weights: {sorted(unknown)}")
@@ -67,6 +75,17 @@ class StepResult:
     fallback: str | None  # None, "kept_warm_start", "shifted_plan" or "controlled_stop"
     params: np.ndarray  # the parameter vector of this step (for benchmarks and replay)
     warm: np.ndarray  # (N, 3) the warm start handed to the solver
+
+
+def _vector(name: str, x, labels: str) -> np.ndarray:
+    """3 finite numbers, or ValueError naming them, e.g. "eta must be 3 finite numbers (x, y, psi)"."""
+    try:
+        v = np.asarray(x, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be 3 finite numbers ({labels}), got {x!r}") from None
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} must be 3 finite numbers ({labels}), got {v.tolist()}")
+    return v
 
 
 def _wrap(a: float) -> float:
@@ -302,6 +321,15 @@ class Controller:
             return float(cost(p, nu))
         return float(self.form.cost_function(nu.ravel(), p))
 
+    def stop_plan(self, nu_prev: np.ndarray) -> np.ndarray:
+        """(N, 3): keep slowing by the deceleration limit every step until at rest, so that a
+        shifted stop plan goes on stopping (a repeated single command would not)."""
+        plan, nu = [], np.asarray(nu_prev, float)
+        for _ in range(self.config.sizes.horizon):
+            nu = self.controlled_stop(nu)
+            plan.append(nu)
+        return np.array(plan)
+
     def controlled_stop(self, nu_prev: np.ndarray) -> np.ndarray:
         """Slow towards zero within the deceleration limits, one step."""
         dv = np.asarray(self.config.stop_decel) * self.config.sizes.dt
@@ -413,7 +441,10 @@ class Controller:
         return [i for i, tr in enumerate(traffic) if float(np.hypot(*tr.velocity)) < self.config.stopped_speed]
 
     def step(self, eta, nu_prev, t: float, traffic: Sequence[Traffic] = ()) -> StepResult:
-        nu_prev = np.asarray(nu_prev, float)
+        eta = _vector("eta", eta, "x, y, psi")
+        nu_prev = _vector("nu_prev", nu_prev, "u, v, r")
+        if not math.isfinite(t) or t < 0:
+            raise ValueError(f"t must be a finite time >= 0 s, got {t!r}")
         if self.holding:
             self.time_held += self.config.sizes.dt
         p = self.parameters(eta, nu_prev, t, traffic)
@@ -430,7 +461,11 @@ class Controller:
             plan = np.clip(outcome.nu, self.nu_min, self.nu_max)
             if shifted is not None and not outcome.converged:
                 # a capped or unlucky solve can end far above its warm start: keep the better
-                if self._judge(p, shifted) < self._judge(p, plan):
+                try:
+                    worse = self._judge(p, shifted) < self._judge(p, plan)
+                except Exception:  # cannot judge: trust neither more than the solve
+                    worse = False
+                if worse:
                     plan, fallback = shifted, "kept_warm_start"
             self.plan, self.plan_age = plan, 0
         else:
@@ -438,8 +473,7 @@ class Controller:
             if shifted is not None:
                 self.plan, self.plan_age, fallback = shifted, self.plan_age + 1, "shifted_plan"
             else:
-                stop = self.controlled_stop(nu_prev)
-                self.plan, self.plan_age = np.tile(stop, (self.config.sizes.horizon, 1)), 0
+                self.plan, self.plan_age = self.stop_plan(nu_prev), 0
                 fallback = "controlled_stop"
         if fallback:
             self.fallbacks[fallback] += 1

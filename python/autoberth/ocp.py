@@ -60,12 +60,17 @@ class Sizes:
     def __post_init__(self) -> None:
         for name in ("horizon", "n_static", "n_moving", "n_path", "n_boundary"):
             value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) \
+                    or value < 1:
                 raise ValueError(f"Sizes.{name} must be a positive integer, got {value!r}")
+            object.__setattr__(self, name, int(value))  # numpy integers become plain ints
         if self.n_path < 2:
             raise ValueError(f"Sizes.n_path must be at least 2, got {self.n_path}")
-        if not (np.isfinite(self.dt) and self.dt > 0):
-            raise ValueError(f"Sizes.dt must be a positive number of seconds, got {self.dt!r}")
+        dt = self.dt
+        if isinstance(dt, (bool, np.bool_)) or not isinstance(dt, (int, float, np.integer, np.floating)) \
+                or not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"Sizes.dt must be a positive number of seconds, got {dt!r}")
+        object.__setattr__(self, "dt", float(dt))
 
     @property
     def n_decision(self) -> int:
@@ -80,6 +85,7 @@ class ParamLayout:
     """Where each quantity sits in the solver's parameter vector p. Defined here only."""
 
     def __init__(self, sizes: Sizes):
+        _require_sizes(sizes, "ParamLayout")
         self.sizes = sizes
         fields = [
             ("eta0", NX),
@@ -124,19 +130,59 @@ class ParamLayout:
         """Assemble p from its parts.
 
         ``boundary`` is (n_boundary, 4), ``static`` (n_static, 14), ``moving`` (n_moving, 8) and
-        ``path`` (n_path, 2); rows with ``on = 0`` are ignored by the cost.
+        ``path`` (n_path, 2), each also accepted flat (row-major); rows with ``on = 0`` are
+        ignored by the cost.
+
+        Raises
+        ------
+        ValueError
+            A block of the wrong length or shape, not numbers, or not finite: the message names
+            the block (and the first non-finite entry).
         """
         p = np.zeros(self.size)
         parts = dict(eta0=eta0, nu_prev=nu_prev, eta_f=eta_f, nu_ref=nu_ref, nu_min=nu_min,
                      nu_max=nu_max, weights=weights,
                      ref_offset=[ref_offset], boundary=boundary, static=static, moving=moving,
                      path=path)
+        shapes = self._shapes()
         for name, value in parts.items():
-            flat = np.asarray(value, dtype=float).ravel()
+            try:
+                arr = np.asarray(value, dtype=float)
+            except (TypeError, ValueError):
+                raise ValueError(f"parameter block '{name}' must be numbers, got {value!r}") from None
+            flat = arr.ravel()
             expected = self.slices[name].stop - self.slices[name].start
             if flat.size != expected:
                 raise ValueError(f"parameter block '{name}' needs {expected} numbers, got {flat.size}")
+            if name in shapes and arr.ndim > 1 and arr.shape != shapes[name]:
+                raise ValueError(f"parameter block '{name}' needs shape {shapes[name]} (or "
+                                 f"{expected} numbers, flat), got shape {arr.shape}")
+            bad = ~np.isfinite(flat)
+            if bad.any():
+                i = int(np.argmax(bad))
+                raise ValueError(f"parameter block '{name}' is not finite: entry {i} is {flat[i]}")
             p[self.slices[name]] = flat
+        return p
+
+    def _shapes(self) -> dict[str, tuple[int, int]]:
+        s = self.sizes
+        return {"boundary": (s.n_boundary, BOUNDARY_ROW), "static": (s.n_static, STATIC_SLOT),
+                "moving": (s.n_moving, MOVING_SLOT), "path": (s.n_path, 2)}
+
+    def check(self, p, who: str = "parameter vector") -> np.ndarray:
+        """p as a float vector of this layout, all finite, else ValueError naming the blocks."""
+        try:
+            p = np.asarray(p, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{who}: parameter vector must be numbers") from None
+        if p.shape != (self.size,):
+            raise ValueError(f"{who}: parameter vector needs shape ({self.size},), got {p.shape}")
+        bad = ~np.isfinite(p)
+        if bad.any():
+            blocks = [name for name, sl in self.slices.items() if bad[sl].any()]
+            i = int(np.argmax(bad))
+            raise ValueError(f"{who}: parameter vector is not finite in block(s) "
+                             f"{', '.join(blocks)} (p[{i}] = {p[i]})")
         return p
 
     def unpack(self, p) -> dict[str, np.ndarray]:
@@ -160,7 +206,22 @@ def weights_vector(**weights: float) -> np.ndarray:
     unknown = [n for n in weights if n not in WEIGHT_NAMES]
     if missing or unknown:
         raise ValueError(f"weights: missing {missing}, unknown {unknown}")
-    return np.array([float(weights[n]) for n in WEIGHT_NAMES])
+    out = []
+    for n in WEIGHT_NAMES:
+        w = weights[n]
+        try:
+            x = float(w)
+        except (TypeError, ValueError):
+            raise ValueError(f"weight {n!r} must be a number, got {w!r}") from None
+        if isinstance(w, (bool, np.bool_)) or not (np.isfinite(x) and x >= 0):
+            raise ValueError(f"weight {n!r} must be a finite number >= 0, got {w!r}")
+        out.append(x)
+    return np.array(out)
+
+
+def _require_sizes(sizes, who: str) -> None:
+    if not isinstance(sizes, Sizes):
+        raise TypeError(f"{who} needs an autoberth.ocp.Sizes, got {type(sizes).__name__}")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -200,6 +261,7 @@ class Formulation:
     """The cost pieces as CasADi Functions for one set of sizes."""
 
     def __init__(self, sizes: Sizes = Sizes()):
+        _require_sizes(sizes, "Formulation")
         self.sizes = sizes
         self.layout = ParamLayout(sizes)
 
@@ -321,16 +383,31 @@ class Formulation:
         return cs.vertcat(*[lo + span * z[NU * k:NU * (k + 1)] for k in range(self.sizes.horizon)])
 
     def scale(self, u, p) -> np.ndarray:
-        """Inverse of unscale, numpy; z is clipped into [0, 1]."""
+        """Inverse of unscale, numpy; z is clipped into [0, 1].
+
+        Raises ValueError unless nu_min < nu_max (finite) in every component and u is 3N
+        finite numbers: a zero-width box has no scaled form.
+        """
         lay = self.layout
-        lo = np.tile(np.asarray(p[lay["nu_min"]], float), self.sizes.horizon)
-        span = np.tile(np.asarray(p[lay["nu_max"]], float) - np.asarray(p[lay["nu_min"]], float),
-                       self.sizes.horizon)
-        return np.clip((np.asarray(u, float).ravel() - lo) / span, 0.0, 1.0)
+        p = np.asarray(p, dtype=float).reshape(-1)
+        if p.size != lay.size:
+            raise ValueError(f"scale: parameter vector needs {lay.size} numbers, got {p.size}")
+        lo1, hi1 = p[lay["nu_min"]], p[lay["nu_max"]]
+        if not (np.all(np.isfinite(lo1)) and np.all(np.isfinite(hi1)) and np.all(lo1 < hi1)):
+            raise ValueError(f"scale: nu_max must exceed nu_min in every component, got nu_min "
+                             f"{lo1.tolist()}, nu_max {hi1.tolist()}")
+        u = _plan(u, self.sizes.horizon, "scale")
+        lo = np.tile(lo1, self.sizes.horizon)
+        span = np.tile(hi1 - lo1, self.sizes.horizon)
+        return np.clip((u.ravel() - lo) / span, 0.0, 1.0)
 
     def rollout(self, u, p):
         """Poses (N+1, 3) reached by U from eta0 (numpy in, numpy out)."""
-        u = np.asarray(u, dtype=float).reshape(self.sizes.horizon, NU)
+        u = _plan(u, self.sizes.horizon, "rollout")
+        p = np.asarray(p, dtype=float).reshape(-1)
+        if p.size != self.layout.size:
+            raise ValueError(f"rollout: parameter vector needs {self.layout.size} numbers, "
+                             f"got {p.size}")
         eta = np.asarray(p[self.layout["eta0"]], dtype=float)
         out = [eta]
         for nu in u:
@@ -353,6 +430,30 @@ class Formulation:
         return cs.Function("grad", [u, p], [cs.gradient(j, u)], ["u", "p"], ["grad"])
 
     def bounds(self, nu_min, nu_max) -> tuple[np.ndarray, np.ndarray]:
-        """Box bounds on U from per-step (u, v, r) bounds."""
+        """Box bounds on U from per-step (u, v, r) bounds (3 finite numbers each, min <= max)."""
         n = self.sizes.horizon
-        return np.tile(np.asarray(nu_min, float), n), np.tile(np.asarray(nu_max, float), n)
+        lo = np.asarray(nu_min, float).reshape(-1)
+        hi = np.asarray(nu_max, float).reshape(-1)
+        if lo.shape != (NU,) or hi.shape != (NU,):
+            raise ValueError(f"bounds: nu_min and nu_max need {NU} numbers each, got {lo.size} "
+                             f"and {hi.size}")
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo <= hi)):
+            raise ValueError(f"bounds: need finite nu_min <= nu_max, got nu_min {lo.tolist()}, "
+                             f"nu_max {hi.tolist()}")
+        return np.tile(lo, n), np.tile(hi, n)
+
+
+def _plan(u, horizon: int, who: str) -> np.ndarray:
+    """u as an (N, 3) float array of finite numbers, from (N, 3) or flat 3N; else ValueError."""
+    try:
+        a = np.asarray(u, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{who}: the plan must be numbers") from None
+    if a.shape not in ((horizon, NU), (horizon * NU,)):
+        raise ValueError(f"{who}: the plan needs shape ({horizon}, {NU}) or ({horizon * NU},), "
+                         f"got {a.shape}")
+    a = a.reshape(horizon, NU)
+    if not np.all(np.isfinite(a)):
+        k = int(np.argmax(~np.all(np.isfinite(a), axis=1)))
+        raise ValueError(f"{who}: the plan is not finite: step {k} is {a[k].tolist()}")
+    return a

@@ -165,11 +165,18 @@ def padded_map(harbor: Harbor, vessel: Vessel, padding: float | None = None) -> 
     PlanningError
         A shape is not convex, or the boundary is too small to shrink by the padding.
     """
+    _check_harbor(harbor)
     if padding is None:
+        for what, value in (("vessel.length", vessel.length), ("vessel.beam", vessel.beam)):
+            if not (_is_number(value) and float(value) > 0):
+                raise PlanningError(f"{what} must be a finite number > 0, got {value!r}")
         padding = geometry.hull_radius(vessel.length, vessel.beam) + harbor.safety_margin
-    padding = float(padding)
-    if not (math.isfinite(padding) and padding >= 0):
+    if not _is_number(padding):
         raise PlanningError(f"padding must be a finite number >= 0, got {padding!r}")
+    padding = float(padding)
+    if not (math.isfinite(padding) and 0 <= padding <= geometry.MAX_COORD):
+        raise PlanningError(f"padding must be a finite number from 0 to {geometry.MAX_COORD:g} m, "
+                            f"got {padding!r}")
 
     if not geometry.is_convex(harbor.boundary):
         raise PlanningError(
@@ -202,6 +209,36 @@ def padded_map(harbor: Harbor, vessel: Vessel, padding: float | None = None) -> 
         source_obstacles=tuple(sources),
         obstacle_names=names,
     )
+
+
+def _is_number(x) -> bool:
+    return (not isinstance(x, (bool, np.bool_)) and isinstance(x, (int, float, np.integer, np.floating))
+            and math.isfinite(float(x)))
+
+
+def _check_harbor(harbor: Harbor) -> None:
+    """Validate a Harbor built in code (load_scenario has already checked a file's harbor).
+
+    Raises PlanningError naming the field and the offending value.
+    """
+    for name in ("boundary", "obstacles", "safety_margin"):
+        if not hasattr(harbor, name):
+            raise PlanningError(f"expected a Harbor, got {type(harbor).__name__} (no {name!r})")
+    problem = geometry.check_simple_polygon(harbor.boundary)
+    if problem is not None:
+        raise PlanningError(f"harbor.boundary: {problem}")
+    try:
+        obstacles = list(harbor.obstacles)
+    except TypeError:
+        raise PlanningError(f"harbor.obstacles must be a list of polygons, got "
+                            f"{type(harbor.obstacles).__name__}") from None
+    for i, obstacle in enumerate(obstacles):
+        problem = geometry.check_simple_polygon(obstacle)
+        if problem is not None:
+            raise PlanningError(f"harbor.obstacles[{i}]: {problem}")
+    margin = harbor.safety_margin
+    if not (_is_number(margin) and 0 <= float(margin) <= geometry.MAX_COORD):
+        raise PlanningError(f"harbor.safety_margin must be a finite number >= 0, got {margin!r}")
 
 
 def _clean_polygon(poly: Polygon) -> Polygon | None:
@@ -335,13 +372,26 @@ def plan_path(
     PlanningError
         Start or goal too far from free water, goal cut off from the start, or no path.
     """
-    start = np.asarray(start_xy, dtype=float).reshape(-1)
-    goal = np.asarray(goal_xy, dtype=float).reshape(-1)
-    for what, p in (("start", start), ("goal", goal)):
+    if not isinstance(pmap, PaddedMap):
+        raise TypeError(f"plan_path needs a PaddedMap (from padded_map), got {type(pmap).__name__}")
+    ends = []
+    for what, p in (("start", start_xy), ("goal", goal_xy)):
+        try:
+            p = np.asarray(p, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise PlanningError(f"{what} must be two finite numbers (x, y), got {p!r}") from None
         if p.shape != (2,) or not np.all(np.isfinite(p)):
             raise PlanningError(f"{what} must be two finite numbers (x, y), got {p.tolist()}")
+        if np.any(np.abs(p) > geometry.MAX_COORD):
+            raise PlanningError(f"{what} must lie within {geometry.MAX_COORD:g} m of the origin, "
+                                f"got {p.tolist()}")
+        ends.append(p)
+    start, goal = ends
     if max_snap is None:
         max_snap = 2.0 * pmap.padding
+    if not (_is_number(max_snap) and max_snap >= 0):
+        raise ValueError(f"max_snap must be a finite number >= 0, got {max_snap!r}")
+    max_snap = float(max_snap)
     head = f"no path from start {_xy(start)} to the berth {_xy(goal)}"
     comps = pmap.components
     if not comps:
@@ -462,11 +512,19 @@ class PathTracker:
     """
 
     def __init__(self, path: np.ndarray):
-        p = np.asarray(path, dtype=float)
+        try:
+            p = np.asarray(path, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError("path must be a (K, 2) array of numbers") from None
         if p.ndim != 2 or p.shape[1] != 2 or len(p) < 1:
             raise ValueError(f"path must have shape (K, 2) with K >= 1, got {p.shape}")
         if not np.all(np.isfinite(p)):
-            raise ValueError("path must contain finite coordinates")
+            i = int(np.argmax(~np.all(np.isfinite(p), axis=1)))
+            raise ValueError(f"path must contain finite coordinates, got point {i} = {p[i].tolist()}")
+        if np.any(np.abs(p) > geometry.MAX_COORD):
+            i = int(np.argmax(np.any(np.abs(p) > geometry.MAX_COORD, axis=1)))
+            raise ValueError(f"path point {i} = {p[i].tolist()} is more than "
+                             f"{geometry.MAX_COORD:g} m from the origin")
         keep = np.ones(len(p), dtype=bool)
         keep[1:] = np.linalg.norm(np.diff(p, axis=0), axis=1) > 1e-9
         p = p[keep]
@@ -477,7 +535,7 @@ class PathTracker:
         self.length = float(self._s[-1])
 
     def _clip(self, s) -> np.ndarray:
-        return np.clip(np.asarray(s, dtype=float), 0.0, self.length)
+        return np.clip(_arc(s), 0.0, self.length)
 
     def project(
         self, position, s_hint: float | None = None, search: float = 30.0, back: float = 2.0
@@ -488,9 +546,14 @@ class PathTracker:
         not jump to a later or an earlier pass of a path that doubles back. Ties go to the
         smaller arc length.
         """
+        q = _position(position)
+        if s_hint is not None:
+            s_hint = float(_arc(s_hint, "s_hint"))
+        for what, value in (("search", search), ("back", back)):
+            if not (_is_number(value) and value >= 0):
+                raise ValueError(f"{what} must be a finite number >= 0, got {value!r}")
         if len(self._len) == 0:
             return 0.0
-        q = np.asarray(position, dtype=float).reshape(-1)[:2]
         if s_hint is None:
             lo, hi = 0.0, self.length
         else:
@@ -522,6 +585,7 @@ class PathTracker:
 
     def heading_at(self, s) -> float:
         """Direction (rad) of the segment at arc length s; at a vertex, the segment leaving it."""
+        s = float(_arc(s))
         if len(self._len) == 0:
             return 0.0
         i = int(np.searchsorted(self._s, float(self._clip(s)), side="right")) - 1
@@ -530,10 +594,38 @@ class PathTracker:
 
     def window(self, s, n_points: int, spacing: float) -> np.ndarray:
         """``n_points`` points at s, s + spacing, ...; past the end the last point repeats."""
-        if n_points < 1:
-            raise ValueError(f"n_points must be >= 1, got {n_points}")
-        return self.point_at(float(s) + float(spacing) * np.arange(n_points))
+        if (isinstance(n_points, (bool, np.bool_)) or not isinstance(n_points, (int, np.integer))
+                or n_points < 1):
+            raise ValueError(f"n_points must be an integer >= 1, got {n_points!r}")
+        if not (_is_number(spacing) and spacing >= 0):
+            raise ValueError(f"spacing must be a finite number >= 0, got {spacing!r}")
+        s = float(_arc(s))
+        return self.point_at(s + float(spacing) * np.arange(n_points))
 
     def remaining(self, s) -> float:
         """Arc length left from s to the end of the path."""
         return float(self.length - self._clip(s))
+
+
+def _arc(s, what: str = "arc length s") -> np.ndarray:
+    """s (a number or an array) as floats, all finite, else ValueError."""
+    try:
+        a = np.asarray(s, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a number, got {s!r}") from None
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{what} must be finite, got {a.tolist()}")
+    return a
+
+
+def _position(position) -> np.ndarray:
+    try:
+        q = np.asarray(position, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"position must be numbers (x, y), got {position!r}") from None
+    if q.size < 2 or not np.all(np.isfinite(q[:2])):
+        raise ValueError(f"position must be two finite numbers (x, y), got {q.tolist()}")
+    if np.any(np.abs(q[:2]) > geometry.MAX_COORD):
+        raise ValueError(f"position must lie within {geometry.MAX_COORD:g} m of the origin, got "
+                         f"{q[:2].tolist()}")
+    return q[:2]

@@ -20,8 +20,37 @@ from . import geometry
 Polygon = tuple[tuple[float, float], ...]
 
 
+MAX_MAGNITUDE = 1e9  # any number in a scenario file: m, m/s, s or degrees
+MAX_TIME_LIMIT = 86400.0  # s: a day of simulated time
+MAX_SPEED = 100.0  # m/s, for vessel bounds and traffic
+MAX_FILE_BYTES = 16 * 2**20  # a scenario file larger than this is not a scenario
+
+
 class ScenarioError(ValueError):
     """A scenario file is unusable. The message names the file, the key and the problem."""
+
+
+def _metres(x: float) -> str:
+    """Two decimals for harbor-sized distances, three significant digits for absurd ones."""
+    return f"{x:.2f}" if abs(x) < 1e6 else f"{x:.3g}"
+
+
+def _require_finite(what: str, values) -> None:
+    try:
+        arr = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be numbers, got {values!r}") from None
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{what} must be finite numbers, got {values!r}")
+
+
+def _require_positive(what: str, value) -> None:
+    try:
+        ok = math.isfinite(float(value)) and float(value) > 0
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ValueError(f"{what} must be a finite number > 0, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -32,6 +61,17 @@ class Vessel:
     sway: tuple[float, float] = (-0.5, 0.5)  # m/s, min/max v
     yaw_rate: float = 0.25  # rad/s, symmetric bound on r
     cruise_speed: float = 1.5  # m/s, reference surge while transiting
+
+    def __post_init__(self) -> None:
+        for name in ("length", "beam", "yaw_rate", "cruise_speed"):
+            _require_positive(f"Vessel.{name}", getattr(self, name))
+        for name in ("surge", "sway"):
+            lo, hi = getattr(self, name)
+            _require_finite(f"Vessel.{name}", (lo, hi))
+            if not lo < hi:
+                raise ValueError(f"Vessel.{name}: min {lo:g} must be below max {hi:g}")
+        if max(abs(self.surge[0]), abs(self.surge[1]), abs(self.sway[0]), abs(self.sway[1])) > MAX_SPEED:
+            raise ValueError(f"Vessel: speed bounds beyond {MAX_SPEED:g} m/s")
 
     @property
     def nu_min(self) -> np.ndarray:
@@ -57,6 +97,16 @@ class Goal:
     heading_tolerance: float = float(np.deg2rad(3.0))  # rad
     time_limit: float = 600.0  # s of simulated time
 
+    def __post_init__(self) -> None:
+        _require_finite("Goal.pose", self.pose)
+        if len(self.pose) != 3:
+            raise ValueError(f"Goal.pose must be 3 numbers, got {len(self.pose)}")
+        _require_positive("Goal.position_tolerance", self.position_tolerance)
+        _require_positive("Goal.heading_tolerance", self.heading_tolerance)
+        _require_positive("Goal.time_limit", self.time_limit)
+        if self.time_limit > MAX_TIME_LIMIT:
+            raise ValueError(f"Goal.time_limit must be at most {MAX_TIME_LIMIT:g} s, got {self.time_limit:g}")
+
 
 @dataclass(frozen=True)
 class Traffic:
@@ -65,6 +115,16 @@ class Traffic:
     semi_axes: tuple[float, float]  # m, (along, across) its heading, a >= b not required
     heading: float  # rad, major-axis direction
     name: str | None = None
+
+    def __post_init__(self) -> None:
+        _require_finite("Traffic.center", self.center)
+        _require_finite("Traffic.velocity", self.velocity)
+        _require_finite("Traffic.heading", self.heading)
+        if min(self.semi_axes) <= 0 or not np.all(np.isfinite(self.semi_axes)):
+            raise ValueError(f"Traffic.semi_axes must be positive, got {self.semi_axes!r}")
+        if float(np.hypot(*self.velocity)) > MAX_SPEED:
+            raise ValueError(f"Traffic.velocity: speed {float(np.hypot(*self.velocity)):.3g} m/s "
+                             f"is beyond {MAX_SPEED:g} m/s")
 
     def center_at(self, t: float) -> np.ndarray:
         return np.asarray(self.center) + t * np.asarray(self.velocity)
@@ -117,7 +177,13 @@ def load_scenario(path: str | Path) -> Scenario:
     """
     source = str(path)
     try:
-        raw = Path(path).read_bytes()
+        p = Path(path)
+        if p.exists() and not p.is_dir() and not p.is_file():
+            raise ScenarioError(f"{source}: not a regular file")
+        if p.is_file() and p.stat().st_size > MAX_FILE_BYTES:
+            raise ScenarioError(f"{source}: {p.stat().st_size} bytes; a scenario file is at most "
+                                f"{MAX_FILE_BYTES // 2**20} MiB")
+        raw = p.read_bytes()
     except FileNotFoundError:
         raise ScenarioError(f"{source}: file not found") from None
     except IsADirectoryError:
@@ -161,22 +227,20 @@ def parse_scenario(doc: dict, source: str = "<memory>") -> Scenario:
 
     goal_doc = c.table(doc, "goal", "goal")
     c.keys(goal_doc, "goal", _GOAL_KEYS)
-    goal = Goal(
-        pose=c.pose(goal_doc, "pose", "goal.pose"),
-        position_tolerance=c.number(
-            goal_doc, "position_tolerance", "goal.position_tolerance", default=0.25, positive=True
-        ),
-        heading_tolerance=float(
-            np.deg2rad(
-                c.number(goal_doc, "heading_tolerance", "goal.heading_tolerance", default=3.0,
-                         positive=True)
-            )
-        ),
-        time_limit=c.number(goal_doc, "time_limit", "goal.time_limit", default=600.0,
-                            positive=True),
-    )
-    if goal.heading_tolerance >= np.pi:
+    goal_pose = c.pose(goal_doc, "pose", "goal.pose")
+    heading_tol = c.number(goal_doc, "heading_tolerance", "goal.heading_tolerance", default=3.0,
+                           positive=True)
+    if heading_tol >= 180:
         c.fail("goal.heading_tolerance", "must be below 180 degrees")
+    time_limit = c.number(goal_doc, "time_limit", "goal.time_limit", default=600.0, positive=True)
+    if time_limit > MAX_TIME_LIMIT:
+        c.fail("goal.time_limit", f"must be at most {MAX_TIME_LIMIT:g} s, got {time_limit:.3g}")
+    goal = c.build("goal", Goal, pose=goal_pose, position_tolerance=c.number(
+        goal_doc, "position_tolerance", "goal.position_tolerance", default=0.25, positive=True),
+        heading_tolerance=float(np.deg2rad(heading_tol)), time_limit=time_limit)
+    if np.allclose(goal.pose[:2], start[:2]) and abs(math.remainder(goal.pose[2] - start[2], 2 * math.pi)) < 1e-9:
+        c.fail("goal.pose", f"equals start.pose [{goal_pose[0]:g}, {goal_pose[1]:g}, "
+               f"{math.degrees(goal_pose[2]):g}]: nothing to dock")
 
     traffic = tuple(
         _parse_traffic(c, t, f"traffic[{i}]")
@@ -230,7 +294,8 @@ def _parse_vessel(c: _Checker, d: dict) -> Vessel:
                       positive=True)
     if cruise > surge[1]:
         c.fail("vessel.cruise_speed", f"{cruise:g} m/s exceeds the maximum surge {surge[1]:g} m/s")
-    return Vessel(
+    return c.build(
+        "vessel", Vessel,
         length=c.number(d, "length", "vessel.length", default=dv.length, positive=True),
         beam=c.number(d, "beam", "vessel.beam", default=dv.beam, positive=True),
         surge=surge,
@@ -298,7 +363,15 @@ def _parse_traffic(c: _Checker, d, key: str) -> Traffic:
     axes = c.numbers(d, "semi_axes", f"{key}.semi_axes", 2)
     if min(axes) <= 0:
         c.fail(f"{key}.semi_axes", f"must be positive, got [{axes[0]:g}, {axes[1]:g}]")
-    return Traffic(
+    for name in ("center", "semi_axes"):
+        v = axes if name == "semi_axes" else c.numbers(d, "center", f"{key}.center", 2)
+        if max(abs(v[0]), abs(v[1])) > MAX_MAGNITUDE:
+            c.fail(f"{key}.{name}", f"must be at most {MAX_MAGNITUDE:g} m, got [{v[0]:g}, {v[1]:g}]")
+    vel = c.numbers(d, "velocity", f"{key}.velocity", 2, default=(0.0, 0.0))
+    if math.hypot(*vel) > MAX_SPEED:
+        c.fail(f"{key}.velocity", f"speed {math.hypot(*vel):.3g} m/s is beyond {MAX_SPEED:g} m/s")
+    return c.build(
+        key, Traffic,
         center=c.numbers(d, "center", f"{key}.center", 2),
         velocity=c.numbers(d, "velocity", f"{key}.velocity", 2, default=(0.0, 0.0)),
         semi_axes=axes,
@@ -378,15 +451,15 @@ def _check_pose_clear(c: _Checker, key: str, pose, vessel: Vessel, harbor: Harbo
     hull = geometry.hull_polygon(pose, vessel.length, vessel.beam)
     inside = geometry.boundary_clearance(hull, harbor.boundary)
     if inside < 0:
-        c.fail(key, f"hull sticks {-inside:.2f} m out of the harbor boundary")
+        c.fail(key, f"hull sticks {_metres(-inside)} m out of the harbor boundary")
     gaps = geometry.obstacle_clearances(hull, harbor)
     for i, gap in enumerate(gaps):
         if gap < harbor.safety_margin:
             what = f"obstacle {i}"
             if harbor.obstacle_names and harbor.obstacle_names[i] is not None:
                 what += f" ({harbor.obstacle_names[i]!r})"
-            state = (f"overlaps {what} by {-gap:.2f} m" if gap < 0
-                     else f"is {gap:.2f} m from {what}")
+            state = (f"overlaps {what} by {_metres(-gap)} m" if gap < 0
+                     else f"is {_metres(gap)} m from {what}")
             c.fail(key, f"hull {state} (needs >= {harbor.safety_margin:.2f} m safety margin)")
 
 
@@ -417,6 +490,13 @@ def _type_name(value) -> str:
 class _Checker:
     def __init__(self, source: str):
         self.source = source
+
+    def build(self, key: str, cls, **kwargs):
+        """Construct a dataclass; its own validation error becomes one ScenarioError line."""
+        try:
+            return cls(**kwargs)
+        except ValueError as exc:
+            self.fail(key, str(exc))
 
     def fail(self, key: str, problem: str):
         raise ScenarioError(_one_line(f"{self.source}: {key}: {problem}"))
@@ -464,7 +544,10 @@ class _Checker:
     def number_value(self, v, key: str) -> float:
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             self.fail(key, f"expected a number, got {_type_name(v)}")
-        x = float(v)
+        try:
+            x = float(v)
+        except OverflowError:
+            self.fail(key, f"must be a finite number, got an integer of {len(str(abs(v)))} digits")
         if not math.isfinite(x):
             self.fail(key, f"must be a finite number, got {x}")
         return x

@@ -98,34 +98,41 @@ def _fatrop_status(stats: dict) -> str:
     return {1: "max_iterations", 3: "infeasible"}.get(flag, "error")
 
 
+def _check_options(who: str, *, tol, max_iter, mu_init, push=1e-8, options=None) -> None:
+    """Constructor settings: positive finite numbers, a positive integer, a dict or None."""
+    for name, value in (("tol", tol), ("mu_init", mu_init), ("push", push)):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                or not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{who}: {name} must be a positive finite number, got {value!r}")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
+        raise ValueError(f"{who}: max_iter must be a positive integer, got {max_iter!r}")
+    if options is not None and not isinstance(options, dict):
+        raise ValueError(f"{who}: solver options must be a dict, got {type(options).__name__}")
+
+
 class _CasadiBaseline:
     """Shared input checks, judging and timing."""
 
     name = "casadi"
 
     def __init__(self, sizes: Sizes | None):
-        self.form = Formulation(sizes or Sizes())
+        self.form = Formulation(Sizes() if sizes is None else sizes)
         self.sizes = self.form.sizes
         self.layout = self.form.layout
         self._judge = self.form.cost_function
         self.last_stats: dict = {}  # the solver's stats() of the last solve, for diagnosis
 
     def _check(self, p, nu_warm) -> tuple[np.ndarray, np.ndarray]:
-        p = np.asarray(p, dtype=float)
-        if p.shape != (self.layout.size,):
-            raise ValueError(f"{self.name}: parameter vector needs shape ({self.layout.size},), "
-                             f"got {p.shape}")
-        bad = ~np.isfinite(p)
-        if bad.any():
-            blocks = [name for name, sl in self.layout.slices.items() if bad[sl].any()]
-            raise ValueError(f"{self.name}: parameter vector is not finite in block(s) "
-                             f"{', '.join(blocks)}")
+        p = self.layout.check(p, self.name)
         lo, hi = self._box(p)
         if np.any(lo > hi):
             raise ValueError(f"{self.name}: nu_min {lo} exceeds nu_max {hi}")
-        nu = np.asarray(nu_warm, dtype=float)
+        try:
+            nu = np.asarray(nu_warm, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{self.name}: warm start must be numbers") from None
         n = self.sizes.horizon
-        if nu.size != NU * n:
+        if nu.shape not in ((n, NU), (n * NU,)):
             raise ValueError(f"{self.name}: warm start needs {n} x {NU} numbers, got shape "
                              f"{nu.shape}")
         nu = nu.reshape(n, NU)
@@ -178,8 +185,8 @@ class _WarmIpopt(_CasadiBaseline):
     The multipliers are shifted one stage when the warm plan is the previous plan shifted (the
     caller's MPC shift), kept as they are when it is the previous plan itself.
 
-    ``tol`` 1e-6 is IPOPT's default: the scaled KKT error at which the cost agrees with the other
-    solvers to ~1e-9 relative here. The Hessian is exact: limited-memory takes 30-50x more
+    ``tol`` 1e-6 (IPOPT's default is 1e-8) on the scaled KKT error: the three baselines then
+    agree on the cost to ~1e-12 relative here, and a tighter tol only adds iterations. The Hessian is exact: limited-memory takes 30-50x more
     iterations on the squared-hinge terms.
     """
 
@@ -188,6 +195,8 @@ class _WarmIpopt(_CasadiBaseline):
 
     def _make_ipopt(self, nlp: dict, *, tol: float, max_iter: int, mu_init: float, push: float,
                     dual_warm_start: bool, shift_duals: bool, ipopt: dict | None) -> None:
+        _check_options(self.name, tol=tol, max_iter=max_iter, mu_init=mu_init, push=push,
+                       options=ipopt)
         base = {"print_level": 0, "sb": "yes", "tol": tol, "max_iter": max_iter,
                 "mu_strategy": "adaptive", "hessian_approximation": "exact"}
         base.update(ipopt or {})
@@ -397,6 +406,7 @@ class FatropMultipleShooting(_CasadiBaseline):
     def __init__(self, sizes: Sizes | None = None, *, tol: float = 1e-6, max_iter: int = 500,
                  mu_init: float = 1e-2, fatrop: dict | None = None):
         super().__init__(sizes)
+        _check_options(self.name, tol=tol, max_iter=max_iter, mu_init=mu_init, options=fatrop)
         self.tx = _Stagewise(self.form)
         opts = {"print_level": 0, "tolerance": tol, "max_iter": max_iter, "mu_init": mu_init}
         opts.update(fatrop or {})

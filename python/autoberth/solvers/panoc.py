@@ -43,7 +43,8 @@ class PanocSolver:
                  lbfgs_memory: int = 20, max_iterations: int = 1000,
                  max_duration_ms: float | None = 4.5):
         ext = _extension()
-        self.form = Formulation(sizes or Sizes())
+        self.name = "panoc" if backend == "native" else "panoc-casadi"
+        self.form = Formulation(Sizes() if sizes is None else sizes)
         if self.form.layout.size != ext.N_PARAMETERS or self.form.sizes.n_decision != ext.N_DECISION:
             raise RuntimeError(
                 f"the compiled solver has {ext.N_PARAMETERS} parameters and {ext.N_DECISION} decision "
@@ -52,7 +53,6 @@ class PanocSolver:
         self._solver = ext.Solver(tolerance=tolerance, lbfgs_memory=lbfgs_memory,
                                   max_iterations=max_iterations, max_duration_ms=max_duration_ms,
                                   backend=backend)
-        self.name = "panoc" if backend == "native" else "panoc-casadi"
 
     def _z(self, nu: np.ndarray, p: np.ndarray) -> np.ndarray:
         return self.form.scale(nu, p)
@@ -62,8 +62,32 @@ class PanocSolver:
         lo, hi = p[lay["nu_min"]], p[lay["nu_max"]]
         return (lo + (hi - lo) * np.asarray(z).reshape(-1, NU))
 
+    def _check(self, p, nu) -> tuple[np.ndarray, np.ndarray]:
+        """Validate p (layout shape, finite, nu_min < nu_max) and a plan ((N, 3) or flat 3N,
+        finite). Bad input raises ValueError naming the problem: it is a caller bug, and the
+        scaling divides by nu_max - nu_min."""
+        lay = self.form.layout
+        p = np.ascontiguousarray(lay.check(p, self.name), dtype=float)
+        lo, hi = p[lay["nu_min"]], p[lay["nu_max"]]
+        if not np.all(lo < hi):
+            raise ValueError(f"{self.name}: nu_max must exceed nu_min in every component (PANOC "
+                             f"works on z = (nu - nu_min) / (nu_max - nu_min)), got nu_min "
+                             f"{lo.tolist()}, nu_max {hi.tolist()}")
+        n = self.form.sizes.horizon
+        try:
+            nu = np.asarray(nu, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{self.name}: the plan must be numbers") from None
+        if nu.shape not in ((n, NU), (n * NU,)):
+            raise ValueError(f"{self.name}: warm start needs shape ({n}, {NU}) or ({n * NU},), "
+                             f"got {nu.shape}")
+        if not np.all(np.isfinite(nu)):
+            raise ValueError(f"{self.name}: warm start is not finite")
+        return p, nu.reshape(n, NU)
+
     def solve(self, p: np.ndarray, nu_warm: np.ndarray) -> SolveOutcome:
-        p = np.ascontiguousarray(p, dtype=float)
+        """One solve from ``nu_warm``; ValueError for bad input (see ``_check``)."""
+        p, nu_warm = self._check(p, nu_warm)
         z0 = np.ascontiguousarray(self._z(nu_warm, p))
         c0 = time.process_time()
         r = self._solver.solve(p, z0)
@@ -72,5 +96,6 @@ class PanocSolver:
                             iterations=int(r.iterations), solve_ms=float(r.solve_time_ms), cpu_ms=cpu)
 
     def cost(self, p: np.ndarray, nu: np.ndarray) -> float:
-        p = np.ascontiguousarray(p, dtype=float)
+        """J(nu, p) as the compiled solver evaluates it (NaN if it overflows)."""
+        p, nu = self._check(p, nu)
         return float(self._solver.cost(np.ascontiguousarray(self._z(nu, p)), p))
