@@ -443,7 +443,7 @@ CASES: list[Case] = [
          "panoc: nu_max must exceed nu_min in every component (PANOC works on z = (nu - nu_min) / "
          "(nu_max - nu_min)), got nu_min [0.0, 0.0, 0.0], nu_max [0.0, 0.0, 0.0]"),
     Case("solver", "PanocSolver.solve: warm start with NaN",
-         lambda: panoc().solve(P0, np.full_like(WARM, NAN)), ValueError, "panoc: warm start is not finite"),
+         lambda: panoc().solve(P0, np.full_like(WARM, NAN)), ValueError, "panoc: warm start is not finite: step 0 is [nan, nan, nan]"),
     Case("solver", "PanocSolver.solve: warm start (3, 40) (transposed)",
          lambda: panoc().solve(P0, WARM.T), ValueError,
          "panoc: warm start needs shape (40, 3) or (120,), got (3, 40)"),

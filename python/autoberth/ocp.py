@@ -396,14 +396,14 @@ class Formulation:
         if not (np.all(np.isfinite(lo1)) and np.all(np.isfinite(hi1)) and np.all(lo1 < hi1)):
             raise ValueError(f"scale: nu_max must exceed nu_min in every component, got nu_min "
                              f"{lo1.tolist()}, nu_max {hi1.tolist()}")
-        u = _plan(u, self.sizes.horizon, "scale")
+        u = check_plan(u, self.sizes.horizon, "scale")
         lo = np.tile(lo1, self.sizes.horizon)
         span = np.tile(hi1 - lo1, self.sizes.horizon)
         return np.clip((u.ravel() - lo) / span, 0.0, 1.0)
 
     def rollout(self, u, p):
         """Poses (N+1, 3) reached by U from eta0 (numpy in, numpy out)."""
-        u = _plan(u, self.sizes.horizon, "rollout")
+        u = check_plan(u, self.sizes.horizon, "rollout")
         p = np.asarray(p, dtype=float).reshape(-1)
         if p.size != self.layout.size:
             raise ValueError(f"rollout: parameter vector needs {self.layout.size} numbers, "
@@ -443,17 +443,17 @@ class Formulation:
         return np.tile(lo, n), np.tile(hi, n)
 
 
-def _plan(u, horizon: int, who: str) -> np.ndarray:
+def check_plan(u, horizon: int, who: str, what: str = "the plan") -> np.ndarray:
     """u as an (N, 3) float array of finite numbers, from (N, 3) or flat 3N; else ValueError."""
     try:
         a = np.asarray(u, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{who}: the plan must be numbers") from None
+        raise ValueError(f"{who}: {what} must be numbers") from None
     if a.shape not in ((horizon, NU), (horizon * NU,)):
-        raise ValueError(f"{who}: the plan needs shape ({horizon}, {NU}) or ({horizon * NU},), "
+        raise ValueError(f"{who}: {what} needs shape ({horizon}, {NU}) or ({horizon * NU},), "
                          f"got {a.shape}")
     a = a.reshape(horizon, NU)
     if not np.all(np.isfinite(a)):
         k = int(np.argmax(~np.all(np.isfinite(a), axis=1)))
-        raise ValueError(f"{who}: the plan is not finite: step {k} is {a[k].tolist()}")
+        raise ValueError(f"{who}: {what} is not finite: step {k} is {a[k].tolist()}")
     return a

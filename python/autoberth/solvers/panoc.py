@@ -5,7 +5,7 @@ import time
 
 import numpy as np
 
-from ..ocp import NU, Formulation, Sizes
+from ..ocp import NU, Formulation, Sizes, check_plan
 from .base import SolveOutcome
 
 
@@ -73,17 +73,7 @@ class PanocSolver:
             raise ValueError(f"{self.name}: nu_max must exceed nu_min in every component (PANOC "
                              f"works on z = (nu - nu_min) / (nu_max - nu_min)), got nu_min "
                              f"{lo.tolist()}, nu_max {hi.tolist()}")
-        n = self.form.sizes.horizon
-        try:
-            nu = np.asarray(nu, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"{self.name}: the plan must be numbers") from None
-        if nu.shape not in ((n, NU), (n * NU,)):
-            raise ValueError(f"{self.name}: warm start needs shape ({n}, {NU}) or ({n * NU},), "
-                             f"got {nu.shape}")
-        if not np.all(np.isfinite(nu)):
-            raise ValueError(f"{self.name}: warm start is not finite")
-        return p, nu.reshape(n, NU)
+        return p, check_plan(nu, self.form.sizes.horizon, self.name, "warm start")
 
     def solve(self, p: np.ndarray, nu_warm: np.ndarray) -> SolveOutcome:
         """One solve from ``nu_warm``; ValueError for bad input (see ``_check``)."""
