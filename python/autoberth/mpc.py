@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from types import MappingProxyType
 from typing import Mapping, Sequence
 
@@ -86,6 +87,12 @@ def _vector(name: str, x, labels: str) -> np.ndarray:
     if v.shape != (3,) or not np.all(np.isfinite(v)):
         raise ValueError(f"{name} must be 3 finite numbers ({labels}), got {v.tolist()}")
     return v
+
+
+@lru_cache(maxsize=256)
+def _inflated(semi_axes: tuple[float, float], padding: float) -> tuple[float, float]:
+    """inflate_ellipse_axes is a grid search; a vessel's axes and the padding do not change."""
+    return geometry.inflate_ellipse_axes(semi_axes, padding)
 
 
 def _wrap(a: float) -> float:
@@ -277,7 +284,7 @@ class Controller:
         boat = eta[:2] + ks[:, None] * vel
         ranked = []
         for i, tr in enumerate(traffic):
-            a, b = geometry.inflate_ellipse_axes(tr.semi_axes, self.padding)
+            a, b = _inflated(tuple(tr.semi_axes), self.padding)
             centre = np.asarray(tr.center, float)  # a snapshot: the position now
             track = centre + ks[:, None] * np.asarray(tr.velocity)
             approach = float(np.min(np.linalg.norm(boat - track, axis=1))) - max(a, b)
