@@ -201,35 +201,39 @@ def _markdown(prov: dict, summary: dict, closed: dict, names: list[str], records
     return "\n".join(lines) + "\n"
 
 
+def _save(fig, ax, path: Path, xlabel: str, ylabel: str, title: str) -> None:
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    ax.set_title(title)
+    fig.savefig(path, dpi=120)
+
+
 def _plots(records, names, out: Path) -> None:
     from matplotlib.figure import Figure
+
+    def times(n):
+        return [r["solvers"][n]["wall_ms"] for r in records if n in r["solvers"]]
 
     fig = Figure(figsize=(7, 4.5), layout="constrained")
     ax = fig.add_subplot()
     for n in names:
-        t = np.sort([r["solvers"][n]["wall_ms"] for r in records if n in r["solvers"]])
+        t = np.sort(times(n))
         if t.size:
             ax.step(t, np.arange(1, t.size + 1) / t.size, where="post", label=n)
     ax.set_xscale("log")
-    ax.set_xlabel("solve time per MPC step (ms, log)")
-    ax.set_ylabel("fraction of steps")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    ax.set_title("CDF of solve times (paired, same problems)")
-    fig.savefig(out / "solve_time_cdf.png", dpi=120)
+    _save(fig, ax, out / "solve_time_cdf.png", "solve time per MPC step (ms, log)",
+          "fraction of steps", "CDF of solve times (paired, same problems)")
 
     fig = Figure(figsize=(9, 4.5), layout="constrained")
     ax = fig.add_subplot()
     for n in names:
-        y = [r["solvers"][n]["wall_ms"] for r in records if n in r["solvers"]]
+        y = times(n)
         ax.plot(np.arange(len(y)), y, lw=0.8, label=n)
     ax.set_yscale("log")
-    ax.set_xlabel("MPC step (all scenarios, in order)")
-    ax.set_ylabel("solve time (ms, log)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    ax.set_title("Solve time along the runs")
-    fig.savefig(out / "solve_time_along_run.png", dpi=120)
+    _save(fig, ax, out / "solve_time_along_run.png", "MPC step (all scenarios, in order)",
+          "solve time (ms, log)", "Solve time along the runs")
 
     fig = Figure(figsize=(7, 4.5), layout="constrained")
     ax = fig.add_subplot()
@@ -240,11 +244,8 @@ def _plots(records, names, out: Path) -> None:
         if g.size:
             ax.hist(np.clip(g, -0.05, 0.05), bins=80, histtype="step", label=n)
     ax.axvline(0.01, color="k", ls="--", lw=0.8)
-    ax.set_xlabel("(J_panoc − J_baseline) / |J_baseline|  (clipped to ±5 %)")
-    ax.set_ylabel("steps")
-    ax.legend()
-    ax.set_title("Cost gaps: left of 0 PANOC is better")
-    fig.savefig(out / "cost_gaps.png", dpi=120)
+    _save(fig, ax, out / "cost_gaps.png", "(J_panoc − J_baseline) / |J_baseline|  (clipped to ±5 %)",
+          "steps", "Cost gaps: left of 0 PANOC is better")
 
 
 def run_bench(scenarios, solver_names, horizons=(40,), out: Path = Path("bench-out"),
