@@ -185,6 +185,7 @@ def compute_metrics(run: RunResult, clearances: tuple[np.ndarray, np.ndarray] | 
         "solve_ms": _solve_stats(run.solve_ms),
         "solver_failures": int(run.solver_failures),
         "steps": int(len(run.solve_ms)),
+        "solver_iterations": _solve_stats(getattr(run, "solver_iterations", ())),
         "reason": str(run.reason),
         "fallbacks": {str(k): int(v) for k, v in dict(run.fallbacks).items()},
         "planned_path_length_m": _polyline_length(run.path),

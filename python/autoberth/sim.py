@@ -40,6 +40,7 @@ class RunResult:
     events: list = field(default_factory=list)  # {"t", "event", "detail"}: world events, re-plans, holds
     replans: int = 0
     time_held_s: float = 0.0
+    solver_iterations: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # (K-1,)
 
     def traffic_at(self, k: int) -> tuple:
         """Traffic snapshots (``center`` = position at row k's time)."""
@@ -92,7 +93,7 @@ def run(scenario: Scenario, solver_name: str = "panoc", config=None, *, solver=N
     v = scenario.vessel
     eta = np.asarray(scenario.start, float)
     nu_prev = np.zeros(3)
-    ts, etas, nus, solve_ms, status, preds = [0.0], [eta], [], [], [], []
+    ts, etas, nus, solve_ms, status, preds, iters = [0.0], [eta], [], [], [], [], []
     events = world.advance(0.0)
     traffic_log, harbor_log = [world.traffic(0.0)], [world.harbor]
     reason = "time limit"
@@ -105,6 +106,7 @@ def run(scenario: Scenario, solver_name: str = "panoc", config=None, *, solver=N
         res = ctrl.step(eta, nu_prev, t, traffic)
         solve_ms.append(res.outcome.solve_ms)
         status.append(res.outcome.status)
+        iters.append(res.outcome.iterations)
         if record_predictions:
             preds.append(ctrl.predicted_poses(eta, res.plan))
         if on_step is not None:
@@ -137,4 +139,5 @@ def run(scenario: Scenario, solver_name: str = "panoc", config=None, *, solver=N
         fallbacks=dict(ctrl.fallbacks), docked=is_docked, path=ctrl.path,
         padded_obstacles=list(ctrl.pmap.obstacles), padded_boundary=ctrl.pmap.boundary,
         predictions=preds, reason=reason, traffic_log=traffic_log, harbor_log=harbor_log,
-        events=log, replans=ctrl.replans, time_held_s=ctrl.time_held)
+        events=log, replans=ctrl.replans, time_held_s=ctrl.time_held,
+        solver_iterations=np.array(iters, dtype=int))
