@@ -93,3 +93,15 @@ def test_table_docks_each_scenario_and_prints_one_row_each():
     assert rows[0].startswith("| scenario | docked")
     assert rows[1].startswith("| small | True") and rows[2].startswith("| obstacle-appears | True")
     assert rows[2].split("|")[9].strip() == "1"  # one re-plan when the barge appears
+
+
+def test_table_compares_solve_times_with_and_without_traffic():
+    r = autoberth("table", "scenarios/small.toml", "scenarios/busy/small.toml")
+    assert r.returncode == 0, r.stderr
+    tables = r.stdout.strip().split("\n\n")
+    assert len(tables) == 2
+    rows = [ln for ln in tables[1].splitlines() if ln.startswith("| ")]
+    assert rows[0].startswith("| scenario | steps with / without | solve ms with traffic")
+    assert len(rows) == 2 and rows[1].startswith("| small-busy | ")  # no pooled row for one pair
+    ratio = rows[1].split("|")[5].strip()
+    assert ratio.count("×") == 2

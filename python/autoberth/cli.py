@@ -95,7 +95,8 @@ def cmd_bench(args) -> int:
 
 def cmd_table(args) -> int:
     """Dock each scenario; print one markdown table (time lost = against the same run without
-    traffic and events)."""
+    traffic and events), then, for the scenarios with traffic or events, PANOC's solve times with
+    them against the same scenario without them."""
     from dataclasses import replace
 
     from . import sim
@@ -105,14 +106,18 @@ def cmd_table(args) -> int:
     rows = ["| scenario | docked | time s | time lost to traffic s | pos err m | heading err deg | "
             "min clearance m | min distance per vessel m | re-plans | held s | solve median / p95 ms |",
             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    paired = []  # (name, solve_ms with traffic, solve_ms without)
     failed = 0
     for path in args.scenarios:
         sc = _load(path)
         try:
-            m = compute_metrics(sim.run(sc, args.solver))
+            run = sim.run(sc, args.solver)
+            m = compute_metrics(run)
             lost = None
             if sc.traffic or sc.events:
-                free = compute_metrics(sim.run(replace(sc, traffic=(), events=()), args.solver))
+                free_run = sim.run(replace(sc, traffic=(), events=()), args.solver)
+                free = compute_metrics(free_run)
+                paired.append((sc.name, run, free_run))
                 if m["docked"] and free["docked"]:
                     lost = m["time_to_dock_s"] - free["time_to_dock_s"]
         except PlanningError as exc:
@@ -126,7 +131,36 @@ def cmd_table(args) -> int:
             f"{m['time_held_s']:.1f} | {m['solve_ms']['median']:.2f} / {m['solve_ms']['p95']:.2f} |")
         print(f"  {sc.name}: {'docked' if m['docked'] else m['reason']}", file=sys.stderr)
     print("\n".join(rows))
+    if paired:
+        print()
+        print("\n".join(solve_time_table(paired)))
     return EXIT_NOT_DOCKED if failed else 0
+
+
+def solve_time_table(paired) -> list[str]:
+    """Markdown rows: PANOC's solve-time median and p95 (and its iterations) with traffic against
+    the same scenario without, per scenario and pooled over all their steps. ``paired`` is
+    (name, run with traffic, run without)."""
+    import numpy as np
+
+    def stats(runs, what):
+        x = np.concatenate([np.asarray(getattr(r, what), float) for r in runs])
+        return len(x), np.median(x), np.percentile(x, 95)
+
+    out = ["| scenario | steps with / without | solve ms with traffic, median / p95 | without | "
+           "ratio median / p95 | iterations with, median / p95 | without |",
+           "|---|---|---|---|---|---|---|"]
+    groups = [(name, [w], [f]) for name, w, f in paired]
+    if len(groups) > 1:
+        groups.append(("**pooled**", [w for _, w, _ in paired], [f for _, _, f in paired]))
+    for name, with_runs, free_runs in groups:
+        n_w, wm, wp = stats(with_runs, "solve_ms")
+        n_f, fm, fp = stats(free_runs, "solve_ms")
+        _, iwm, iwp = stats(with_runs, "solver_iterations")
+        _, ifm, ifp = stats(free_runs, "solver_iterations")
+        out.append(f"| {name} | {n_w} / {n_f} | {wm:.2f} / {wp:.2f} | {fm:.2f} / {fp:.2f} | "
+                   f"{wm / fm:.2f}× / {wp / fp:.2f}× | {iwm:.0f} / {iwp:.0f} | {ifm:.0f} / {ifp:.0f} |")
+    return out
 
 
 def cmd_plan(args) -> int:
