@@ -53,12 +53,13 @@ def test_busy_harbor_docks_without_contact_and_the_traffic_comes_close(name):
 
 
 class _Run:
-    def __init__(self, ms, its):
+    def __init__(self, ms, its, capped=0):
         self.solve_ms, self.solver_iterations = np.asarray(ms, float), np.asarray(its)
+        self.solver_status = ["max_duration"] * capped + ["converged"] * (len(ms) - capped)
 
 
 def test_solve_time_table_pools_the_steps_of_every_pair():
-    a = ("a", _Run([1, 1, 1, 1], [10] * 4), _Run([2, 2], [5, 5]))
+    a = ("a", _Run([1, 1, 1, 1], [10] * 4, capped=1), _Run([2, 2], [5, 5]))
     b = ("b", _Run([3, 3], [30, 30]), _Run([1, 1, 1, 1], [5] * 4))
     rows = solve_time_table([a, b])
     assert len(rows) == 2 + 3
@@ -67,4 +68,5 @@ def test_solve_time_table_pools_the_steps_of_every_pair():
     pooled = [c.strip() for c in rows[4].split("|")[1:-1]]
     # with: 1,1,1,1,3,3 (median 1, p95 3); without: 2,2,1,1,1,1 (median 1, p95 2)
     assert pooled[:5] == ["**pooled**", "6 / 6", "1.00 / 3.00", "1.00 / 2.00", "1.00× / 1.50×"]
-    assert pooled[5:] == ["10 / 30", "5 / 5"]
+    assert pooled[5:] == ["10 / 30", "5 / 5", "16.7 % / 0.0 %"]
+    assert cells[7] == "25.0 % / 0.0 %"

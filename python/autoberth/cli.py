@@ -147,9 +147,14 @@ def solve_time_table(paired) -> list[str]:
         x = np.concatenate([np.asarray(getattr(r, what), float) for r in runs])
         return len(x), np.median(x), np.percentile(x, 95)
 
+    def capped(runs):
+        status = [st for r in runs for st in r.solver_status]
+        return sum(st == "max_duration" for st in status) / max(len(status), 1)
+
     out = ["| scenario | steps with / without | solve ms with traffic, median / p95 | without | "
-           "ratio median / p95 | iterations with, median / p95 | without |",
-           "|---|---|---|---|---|---|---|"]
+           "ratio median / p95 | iterations with, median / p95 | without | "
+           "stopped by the time cap, with / without |",
+           "|---|---|---|---|---|---|---|---|"]
     groups = [(name, [w], [f]) for name, w, f in paired]
     if len(groups) > 1:
         groups.append(("**pooled**", [w for _, w, _ in paired], [f for _, _, f in paired]))
@@ -159,7 +164,8 @@ def solve_time_table(paired) -> list[str]:
         _, iwm, iwp = stats(with_runs, "solver_iterations")
         _, ifm, ifp = stats(free_runs, "solver_iterations")
         out.append(f"| {name} | {n_w} / {n_f} | {wm:.2f} / {wp:.2f} | {fm:.2f} / {fp:.2f} | "
-                   f"{wm / fm:.2f}× / {wp / fp:.2f}× | {iwm:.0f} / {iwp:.0f} | {ifm:.0f} / {ifp:.0f} |")
+                   f"{wm / fm:.2f}× / {wp / fp:.2f}× | {iwm:.0f} / {iwp:.0f} | {ifm:.0f} / {ifp:.0f} | "
+                   f"{capped(with_runs) * 100:.1f} % / {capped(free_runs) * 100:.1f} % |")
     return out
 
 
