@@ -98,3 +98,48 @@ def test_controlled_stop_decelerates_within_limits(small):
     dv = np.asarray(ctrl.config.stop_decel) * ctrl.config.sizes.dt
     assert np.all(np.abs(nxt) <= np.abs(nu))
     assert np.allclose(np.abs(nu) - np.abs(nxt), np.minimum(dv, np.abs(nu)))
+
+
+def _path_heading(ctrl):
+    return ctrl.tracker.heading_at(ctrl.s)
+
+
+def test_a_boat_pointing_back_along_its_path_stops_and_turns_back(small):
+    ctrl = Controller(small, make_solver("panoc"))
+    lay = ctrl.layout
+    back = np.array([*small.start[:2], _path_heading(ctrl) + np.radians(150)])
+    p = ctrl.parameters(back, np.zeros(3), 1.0)
+    assert ctrl.turning == -1  # 150 degrees to port of the path: the short way is to starboard
+    assert ctrl.log[-1]["event"] == "turn_back" and ctrl.log[-1]["t"] == 1.0
+    assert np.allclose(p[lay["eta_f"]], [*back[:2], back[2] - np.pi / 2])  # turn on the spot
+    assert np.allclose(p[lay["nu_ref"]], 0.0)
+    # still turning at 40 degrees off; done at 20
+    ctrl.parameters([*back[:2], _path_heading(ctrl) + np.radians(40)], np.zeros(3), 2.0)
+    assert ctrl.turning == -1
+    ctrl.parameters([*back[:2], _path_heading(ctrl) + np.radians(20)], np.zeros(3), 3.0)
+    assert ctrl.turning == 0 and ctrl.log[-1]["event"] == "turned_back"
+    assert ctrl.turn_backs == 1
+
+
+def test_no_turn_back_below_the_threshold_or_in_the_final_approach(small):
+    ctrl = Controller(small, make_solver("panoc"))
+    ctrl.parameters([*small.start[:2], _path_heading(ctrl) - np.radians(110)], np.zeros(3), 0.0)
+    assert ctrl.turning == 0 and not ctrl.log
+    # at the berth the boat turns to the berth heading, whatever the path's last leg says
+    goal = np.asarray(small.goal.pose, float)
+    ctrl.parameters(goal + [0, 0, np.pi], np.zeros(3), 1.0)
+    assert ctrl.turning == 0 and not ctrl.log
+
+
+def test_started_the_wrong_way_round_it_turns_back_then_docks(small):
+    from dataclasses import replace
+
+    ctrl = Controller(small, make_solver("panoc"))
+    sc = replace(small, start=(*small.start[:2], _path_heading(ctrl) + np.radians(170)))
+    run = sim.run(sc, "panoc")
+    m = compute_metrics(run)
+    assert m["docked"] and not m["collision"], m["reason"]
+    kinds = [e["event"] for e in run.events]
+    assert kinds.index("turn_back") < kinds.index("turned_back")
+    astern = float(np.sum(np.maximum(-run.nu[:-1, 0], 0.0)) * run.dt)
+    assert astern < 5.0  # it turned round instead of backing all the way

@@ -46,6 +46,18 @@ def test_docks_without_contact(name):
     assert np.all(np.isfinite(run.nu)) and np.all(run.nu[:-1] <= sc.vessel.nu_max + 1e-9)
 
 
+
+@pytest.mark.parametrize("name", NAMES)
+def test_after_a_hard_dodge_the_boat_turns_back_instead_of_running_astern(name):
+    run, _ = result(name)
+    astern = float(np.sum(np.maximum(-run.nu[:-1, 0], 0.0)) * run.dt)
+    assert astern < 10.0, f"{astern:.1f} m astern"  # without turning back: up to 130 m
+    kinds = [e["event"] for e in run.events]
+    assert kinds.count("turn_back") == kinds.count("turned_back")
+    for i, kind in enumerate(kinds):
+        if kind == "turn_back":
+            assert "turned_back" in kinds[i + 1:]
+
 def test_crossing_ferry_is_given_way_to():
     run, m = result("crossing-ferry")
     # the ferry would hit a boat that ignored it: the free run passes its track while it is there

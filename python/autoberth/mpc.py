@@ -50,11 +50,16 @@ class MpcConfig:
     stopped_speed: float = 0.2  # m/s: a vessel slower than this counts as stopped
     drift_limit: float = 8.0  # m off the path before a re-plan
     hold_retry: float = 3.0  # s between re-plan attempts while holding
+    # In transit, a boat pointing more than turn_back_deg away from its path (after a hard dodge,
+    # say) stops and turns on the spot until within turned_back_deg: left to itself it may run
+    # the rest of the way astern and reach the berth the wrong way round.
+    turn_back_deg: float = 120.0
+    turned_back_deg: float = 30.0
 
     def __post_init__(self) -> None:
         for name in ("transit_psi_weight", "final_approach", "docked_speed", "docked_yaw_rate",
                      "reach_margin", "replan_min_interval", "blocked_persist", "blocked_lookahead",
-                     "stopped_speed", "drift_limit", "hold_retry"):
+                     "stopped_speed", "drift_limit", "hold_retry", "turn_back_deg", "turned_back_deg"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"MpcConfig.{name} must be a finite number >= 0, got {value!r}")
@@ -170,6 +175,9 @@ class Controller:
         self.holding = False
         self.hold_pose: np.ndarray | None = None
         self.time_held = 0.0
+        self.turning: int = 0  # while turning back: +1 to port, -1 to starboard
+        self.turn_spot: np.ndarray | None = None
+        self.turn_backs = 0
         self._last_replan = -np.inf
         self._blocked_since: float | None = None
         self._vessel_obstacles: list[int] = []  # traffic indices the current path avoids as obstacles
@@ -236,6 +244,10 @@ class Controller:
             hp = self.hold_pose
             return (np.array([hp[0], hp[1], eta[2] + _wrap(hp[2] - eta[2])]), np.zeros(3),
                     weights_vector(**w))
+        if self.turning:  # stop where the turn began and turn, aiming 90 degrees ahead of the bow
+            psi_f = eta[2] + self.turning * math.pi / 2  # (the turn ends before it overshoots)
+            return (np.array([*self.turn_spot, psi_f]), np.zeros(3),
+                    weights_vector(**dict(zip(WEIGHT_NAMES, self.weights))))
         if not self.staged:
             stage_xy = self.tracker.point_at(self.s_stage)
             err = float(np.hypot(*(eta[:2] - stage_xy)))
@@ -300,6 +312,7 @@ class Controller:
         eta = np.asarray(eta, float)
         s = self.config.sizes
         self.s = self.tracker.project(eta[:2], s_hint=self.s)
+        self._check_heading(eta, t)
         eta_f, nu_ref, weights = self._targets(eta)
         near = self.static.distance_bound(eta[:2])
         order = [i for i in np.argsort(near) if near[i] <= self.reach + self.config.reach_margin]
@@ -310,6 +323,23 @@ class Controller:
             boundary=self._boundary(eta[:2]), static=self.static.slots(order, s.n_static),
             moving=self._moving(eta, nu_prev, traffic),
             path=self.tracker.window(self.s, s.n_path, spacing))
+
+    def _check_heading(self, eta: np.ndarray, t: float) -> None:
+        """Start or end a turn back towards the path (transit only, never while holding)."""
+        off = _wrap(self.tracker.heading_at(self.s) - eta[2])
+        if self.turning:
+            if abs(off) <= math.radians(self.config.turned_back_deg) or self.holding:
+                self.turning, self.turn_spot = 0, None
+                self._note(t, "turned_back", f"heading {math.degrees(abs(off)):.0f}° off the path")
+            return
+        s_end = self.tracker.length if self.staged else self.s_stage
+        in_transit = s_end - self.s > self.approach and not (self.astern and self.staged)
+        if in_transit and not self.holding and abs(off) > math.radians(self.config.turn_back_deg):
+            self.turning = 1 if off >= 0 else -1
+            self.turn_spot = np.array(eta[:2], float)
+            self.turn_backs += 1
+            self._note(t, "turn_back", f"heading {math.degrees(abs(off)):.0f}° off the path: stop and "
+                                       f"turn to {'port' if self.turning > 0 else 'starboard'}")
 
     # -- one step -----------------------------------------------------------------------------
     def _shifted(self) -> np.ndarray | None:
