@@ -143,3 +143,18 @@ def test_started_the_wrong_way_round_it_turns_back_then_docks(small):
     assert kinds.index("turn_back") < kinds.index("turned_back")
     astern = float(np.sum(np.maximum(-run.nu[:-1, 0], 0.0)) * run.dt)
     assert astern < 5.0  # it turned round instead of backing all the way
+
+
+def test_a_turn_back_that_cannot_finish_is_given_up_and_not_retried_at_once(small):
+    ctrl = Controller(small, make_solver("panoc"))
+    back = [*small.start[:2], _path_heading(ctrl) + np.pi * 0.9]
+    ctrl.parameters(back, np.zeros(3), 10.0)
+    assert ctrl.turning
+    ctrl.parameters(back, np.zeros(3), 69.0)
+    assert ctrl.turning  # 59 s: still trying
+    ctrl.parameters(back, np.zeros(3), 70.0)
+    assert not ctrl.turning and "gave up after 60 s" in ctrl.log[-1]["detail"]
+    ctrl.parameters(back, np.zeros(3), 100.0)
+    assert not ctrl.turning  # the same turn is not retried straight away
+    ctrl.parameters(back, np.zeros(3), 130.0)
+    assert ctrl.turning and ctrl.turn_backs == 2

@@ -106,7 +106,7 @@ def cmd_table(args) -> int:
     rows = ["| scenario | docked | time s | time lost to traffic s | pos err m | heading err deg | "
             "min clearance m | min distance per vessel m | re-plans | held s | solve median / p95 ms |",
             "|---|---|---|---|---|---|---|---|---|---|---|"]
-    paired = []  # (name, solve_ms with traffic, solve_ms without)
+    paired = []  # (name, run with traffic, run without)
     failed = 0
     for path in args.scenarios:
         sc = _load(path)

@@ -55,11 +55,13 @@ class MpcConfig:
     # the rest of the way astern and reach the berth the wrong way round.
     turn_back_deg: float = 120.0
     turned_back_deg: float = 30.0
+    turn_back_timeout: float = 60.0  # s: a turn that cannot finish is given up, and not retried as long
 
     def __post_init__(self) -> None:
         for name in ("transit_psi_weight", "final_approach", "docked_speed", "docked_yaw_rate",
                      "reach_margin", "replan_min_interval", "blocked_persist", "blocked_lookahead",
-                     "stopped_speed", "drift_limit", "hold_retry", "turn_back_deg", "turned_back_deg"):
+                     "stopped_speed", "drift_limit", "hold_retry", "turn_back_deg", "turned_back_deg",
+                     "turn_back_timeout"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"MpcConfig.{name} must be a finite number >= 0, got {value!r}")
@@ -178,6 +180,7 @@ class Controller:
         self.turning: int = 0  # while turning back: +1 to port, -1 to starboard
         self.turn_spot: np.ndarray | None = None
         self.turn_backs = 0
+        self._turn_since = -np.inf  # when the current (or last) turn back began
         self._last_replan = -np.inf
         self._blocked_since: float | None = None
         self._vessel_obstacles: list[int] = []  # traffic indices the current path avoids as obstacles
@@ -326,18 +329,28 @@ class Controller:
 
     def _check_heading(self, eta: np.ndarray, t: float) -> None:
         """Start or end a turn back towards the path (transit only, never while holding)."""
+        cfg = self.config
         off = _wrap(self.tracker.heading_at(self.s) - eta[2])
         if self.turning:
-            if abs(off) <= math.radians(self.config.turned_back_deg) or self.holding:
-                self.turning, self.turn_spot = 0, None
-                self._note(t, "turned_back", f"heading {math.degrees(abs(off)):.0f}° off the path")
+            if abs(off) <= math.radians(cfg.turned_back_deg):
+                why = f"heading {math.degrees(abs(off)):.0f}° off the path"
+            elif self.holding:
+                why = "a hold began"
+            elif t - self._turn_since >= cfg.turn_back_timeout:
+                why = f"gave up after {t - self._turn_since:.0f} s, {math.degrees(abs(off)):.0f}° off"
+            else:
+                return
+            self.turning, self.turn_spot = 0, None
+            self._note(t, "turned_back", why)
             return
         s_end = self.tracker.length if self.staged else self.s_stage
         in_transit = s_end - self.s > self.approach and not (self.astern and self.staged)
-        if in_transit and not self.holding and abs(off) > math.radians(self.config.turn_back_deg):
+        retry_ok = t - self._turn_since >= 2 * cfg.turn_back_timeout
+        if in_transit and retry_ok and not self.holding and abs(off) > math.radians(cfg.turn_back_deg):
             self.turning = 1 if off >= 0 else -1
             self.turn_spot = np.array(eta[:2], float)
             self.turn_backs += 1
+            self._turn_since = t
             self._note(t, "turn_back", f"heading {math.degrees(abs(off)):.0f}° off the path: stop and "
                                        f"turn to {'port' if self.turning > 0 else 'starboard'}")
 
