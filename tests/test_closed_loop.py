@@ -1,4 +1,5 @@
 """End-to-end: the small scenario docks; the controller's fallbacks never apply a bad command."""
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -132,8 +133,6 @@ def test_no_turn_back_below_the_threshold_or_in_the_final_approach(small):
 
 
 def test_started_the_wrong_way_round_it_turns_back_then_docks(small):
-    from dataclasses import replace
-
     ctrl = Controller(small, make_solver("panoc"))
     sc = replace(small, start=(*small.start[:2], _path_heading(ctrl) + np.radians(170)))
     run = sim.run(sc, "panoc")
