@@ -5,7 +5,6 @@
 #   ./build.sh test   set up, then run the test suite
 set -euo pipefail
 cd "$(dirname "$0")"
-export OPENBLAS_NUM_THREADS=1
 PY=${PYTHON:-python3}
 VENV=.venv
 
@@ -33,7 +32,7 @@ PYEOF
     echo "$want" > "$stamp"
   fi
   # Code generation (skipped when the formulation and sizes are unchanged).
-  "$VENV/bin/python" codegen/generate.py
+  PYTHONPATH=python "$VENV/bin/python" -m autoberth.codegen
   # Release build of the pyo3 extension into the venv (cargo rebuilds only what changed).
   log "building the Rust solver (release)"
   local cargo_flags=()

@@ -1,3 +1,4 @@
+import autoberth  # noqa: F401  (first: it sets OPENBLAS_NUM_THREADS before numpy loads)
 import matplotlib
 
 matplotlib.use("Agg")

@@ -23,16 +23,14 @@ def realistic_p(sizes: Sizes = SIZES, *, eta0=(0.0, 0.0, 0.0), nu_prev=(1.0, 0.0
     weights = ocp.weights_vector(obstacle=10, boundary=10, moving=50, cte=1, nu_u=1, nu_v=5,
                                  nu_r=5, acc_u=5, acc_v=5, acc_r=20, sway_acc=0.1,
                                  terminal_pos=10, terminal_psi=20)
-    boundary = np.zeros((sizes.n_boundary, ocp.BOUNDARY_ROW))
+    boundary = lay.empty("boundary")
     for i, (a_x, a_y, b) in enumerate(_box(-15, 60, -15, 20)):
-        boundary[i] = (a_x, a_y, b, 1)
-    static = np.zeros((sizes.n_static, ocp.STATIC_SLOT))
+        boundary[i] = ocp.BOUNDARY.encode(normal=(a_x, a_y), offset=b)
+    static = lay.empty("static")
     for i, box in enumerate([_box(8, 13, -4, 1.8), _box(14, 18, 6, 10)]):
-        static[i, :12] = np.ravel(box)
-        static[i, 12:] = (1e-3, 1)  # size normalisation, on
-    moving = np.zeros((sizes.n_moving, ocp.MOVING_SLOT))
-    moving[:, 4:6] = 1.0  # off slots still get evaluated: semi-axes 0 would give NaN
-    moving[0] = (24, -9, 0, 0.8, 6, 3, np.pi / 2, 1)
+        static[i] = ocp.STATIC.encode(halfspaces=box, scale=1e-3)  # size normalisation
+    moving = lay.empty("moving")  # off slots still get evaluated: unit semi-axes, not 0 (NaN)
+    moving[0] = ocp.MOVING.encode(center=(24, -9), velocity=(0, 0.8), semi_axes=(6, 3), rotation=np.pi / 2)
     path = np.column_stack([np.linspace(0, 20, sizes.n_path), np.linspace(0, 3, sizes.n_path)])
     return lay.pack(eta0=eta0, nu_prev=nu_prev, eta_f=(20, 3, 0.2), nu_ref=(1.5, 0, 0),
                     nu_min=(-1, -0.5, -0.25), nu_max=(2.5, 0.5, 0.25), weights=weights,
@@ -78,8 +76,8 @@ def test_fixture_is_realistic(form, p):
     """The fixture's terms are live: a pier and the path pull on the cruise plan, nothing NaN."""
     lay = ParamLayout(SIZES)
     parts = lay.unpack(p)
-    assert parts["moving"][1:, 4:6].min() == 1.0  # off slots: unit semi-axes, not zero
-    assert parts["static"][:2, -1].tolist() == [1.0, 1.0]
+    assert parts["moving"][1:, ocp.MOVING["semi_axes"]].min() == 1.0  # off slots: unit, not zero
+    assert parts["static"][:2, ocp.STATIC.offset("on")].tolist() == [1.0, 1.0]
     j = float(form.cost_function(cruise().ravel(), p))
     assert np.isfinite(j)
     p_free = p.copy()

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from autoberth import sim
+from autoberth.api import simulate
 from autoberth.cli import solve_time_table
 from autoberth.metrics import compute_metrics
 from autoberth.scenario import load_scenario
@@ -20,7 +20,7 @@ NAMES = ["krossholmen", "narrow-passage", "sharp-turn", "reverse-berth", "small"
 @lru_cache(maxsize=None)
 def result(name):
     sc = load_scenario(ROOT / "busy" / f"{name}.toml")
-    run = sim.run(sc)
+    run = simulate(sc)
     return sc, run, compute_metrics(run)
 
 

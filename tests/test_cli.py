@@ -105,3 +105,59 @@ def test_table_compares_solve_times_with_and_without_traffic():
     assert len(rows) == 2 and rows[1].startswith("| small-busy | ")  # no pooled row for one pair
     ratio = rows[1].split("|")[5].strip()
     assert ratio.count("×") == 2
+
+
+WINDY = """name = "windy"
+[harbor]
+boundary = [[0, 0], [90, 0], [90, 60], [0, 60]]
+[start]
+pose = [12.0, 15.0, 0.0]
+[goal]
+pose = [60.0, 30.0, 0.0]
+[environment]
+wind = [6.0, 225.0]
+current = [0.2, -0.1]
+"""
+
+FERRY_ON_START = """name = "ferry-on-start"
+[harbor]
+boundary = [[0, 0], [90, 0], [90, 60], [0, 60]]
+[start]
+pose = [12.0, 15.0, 0.0]
+[goal]
+pose = [60.0, 30.0, 0.0]
+[[traffic]]
+name = "ferry"
+center = [16.0, 15.0]
+velocity = [0.0, 1.0]
+semi_axes = [8.0, 3.0]
+heading = 90.0
+"""
+
+
+@pytest.mark.parametrize("out, expect", [
+    ("/proc/autoberth-out", "--out: cannot write into /proc/autoberth-out"),
+    ("FILE/sub", "--out: cannot write into"),
+    ("FILE", "is a file, not a folder"),
+    ("", "--out: needs a folder, got an empty string"),
+])
+def test_an_unusable_out_folder_fails_before_the_run(tmp_path, out, expect):
+    (tmp_path / "FILE").write_text("not a folder")
+    r = autoberth("dock", str(ROOT / "scenarios" / "small.toml"), "--out", out, cwd=tmp_path)
+    line = _one_error_line(r)
+    assert expect in line
+    assert "DOCKED" not in r.stdout and r.stdout == ""  # nothing ran
+
+
+@pytest.mark.parametrize("doc, expect", [
+    (WINDY, "environment: wind 6 m/s from 225 deg and current (0.2, -0.1) m/s would be ignored: "
+            "the kinematic plant has no wind or current"),
+    (FERRY_ON_START, "start.pose: hull overlaps traffic[0] ('ferry') by"),
+])
+def test_scenarios_a_run_cannot_honour_fail_before_the_run(tmp_path, doc, expect):
+    f = tmp_path / "s.toml"
+    f.write_text(doc)
+    r = autoberth("dock", str(f), "--out", str(tmp_path / "o"))
+    line = _one_error_line(r)
+    assert expect in line and "s.toml" in line
+    assert r.stdout == "" and not (tmp_path / "o").exists()

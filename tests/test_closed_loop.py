@@ -5,12 +5,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from autoberth import sim
+import autoberth
+from autoberth.api import simulate
 from autoberth.metrics import compute_metrics
-from autoberth.mpc import Controller
+from autoberth.mpc import Controller, MpcConfig
+from autoberth.plants import KinematicPlant
 from autoberth.scenario import load_scenario
 from autoberth.solvers import make_solver
 from autoberth.solvers.base import SolveOutcome
+from autoberth.supervisor import Mode, Route, Supervisor
+from autoberth.world import Snapshot
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -22,7 +26,7 @@ def small():
 
 @pytest.fixture(scope="module")
 def small_run(small):
-    return sim.run(small, "panoc")
+    return simulate(small, solver="panoc")
 
 
 def test_small_scenario_docks_within_tolerances(small, small_run):
@@ -74,17 +78,15 @@ class _Faulty:
 @pytest.mark.parametrize("fault", ["nan", "out_of_bounds", "raise"])
 def test_injected_faults_fall_back_and_never_apply_a_bad_command(small, fault):
     ctrl = Controller(small, _Faulty(make_solver("panoc"), fault, steps=[0, 5, 6, 7]))
-    eta, nu = np.array(small.start), np.zeros(3)
-    from autoberth.plants import KinematicPlant
-
     plant = KinematicPlant(ctrl.config.sizes.dt)
+    eta, nu = plant.reset(small.start).eta, np.zeros(3)
     fallbacks = []
     for k in range(12):
-        r = ctrl.step(eta, nu, k * ctrl.config.sizes.dt)
+        r = ctrl.step(Snapshot(t=k * ctrl.config.sizes.dt, eta=eta, nu=nu))
         assert np.all(np.isfinite(r.nu))
         assert np.all(r.nu >= small.vessel.nu_min) and np.all(r.nu <= small.vessel.nu_max)
         fallbacks.append(r.fallback)
-        eta, nu = plant.step(eta, r.nu, ctrl.config.sizes.dt), r.nu
+        eta, nu = plant.step(r.nu).eta, r.nu
     # step 0 has no previous plan: controlled stop; steps 5-7 ride the shifted plan
     assert fallbacks[0] == "controlled_stop"
     assert fallbacks[5:8] == ["shifted_plan"] * 3
@@ -95,65 +97,80 @@ def test_injected_faults_fall_back_and_never_apply_a_bad_command(small, fault):
 def test_controlled_stop_decelerates_within_limits(small):
     ctrl = Controller(small, make_solver("panoc"))
     nu = np.array([2.0, -0.4, 0.2])
-    nxt = ctrl.controlled_stop(nu)
+    nxt = ctrl.keeper.controlled_stop(nu)
     dv = np.asarray(ctrl.config.stop_decel) * ctrl.config.sizes.dt
     assert np.all(np.abs(nxt) <= np.abs(nu))
     assert np.allclose(np.abs(nu) - np.abs(nxt), np.minimum(dv, np.abs(nu)))
 
 
-def _path_heading(ctrl):
-    return ctrl.tracker.heading_at(ctrl.s)
+@pytest.fixture
+def supervisor(small):
+    """A supervisor on the small scenario's planned route (no solver needed)."""
+    config = MpcConfig()
+    return Supervisor(small, config, Route.from_path(autoberth.plan(small), small))
 
 
-def test_a_boat_pointing_back_along_its_path_stops_and_turns_back(small):
-    ctrl = Controller(small, make_solver("panoc"))
-    lay = ctrl.layout
-    back = np.array([*small.start[:2], _path_heading(ctrl) + np.radians(150)])
-    p = ctrl.parameters(back, np.zeros(3), 1.0)
-    assert ctrl.turning == -1  # 150 degrees to port of the path: the short way is to starboard
-    assert ctrl.log[-1]["event"] == "turn_back" and ctrl.log[-1]["t"] == 1.0
-    assert np.allclose(p[lay["eta_f"]], [*back[:2], back[2] - np.pi / 2])  # turn on the spot
-    assert np.allclose(p[lay["nu_ref"]], 0.0)
+def _path_heading(sup):
+    return sup.route.tracker.heading_at(sup.s)
+
+
+def _at(t, eta):
+    return Snapshot(t=t, eta=eta, nu=np.zeros(3))
+
+
+def test_a_boat_pointing_back_along_its_path_stops_and_turns_back(small, supervisor):
+    sup = supervisor
+    back = np.array([*small.start[:2], _path_heading(sup) + np.radians(150)])
+    targets = sup.targets(_at(1.0, back))
+    assert targets.mode is Mode.TURN and sup.turn_direction == -1  # 150° to port: turn to starboard
+    assert sup.log[0]["event"] == "turn_back" and sup.log[0]["t"] == 1.0
+    assert np.allclose(targets.eta_f, [*back[:2], back[2] - np.pi / 2])  # turn on the spot
+    assert np.allclose(targets.nu_ref, 0.0)
     # still turning at 40 degrees off; done at 20
-    ctrl.parameters([*back[:2], _path_heading(ctrl) + np.radians(40)], np.zeros(3), 2.0)
-    assert ctrl.turning == -1
-    ctrl.parameters([*back[:2], _path_heading(ctrl) + np.radians(20)], np.zeros(3), 3.0)
-    assert ctrl.turning == 0 and ctrl.log[-1]["event"] == "turned_back"
-    assert ctrl.turn_backs == 1
+    assert sup.targets(_at(2.0, [*back[:2], _path_heading(sup) + np.radians(40)])).mode is Mode.TURN
+    targets = sup.targets(_at(3.0, [*back[:2], _path_heading(sup) + np.radians(20)]))
+    assert targets.mode is Mode.TRANSIT and sup.turn_direction == 0
+    assert [e["event"] for e in sup.log if e["event"] != "mode"][-1] == "turned_back"
+    assert sup.turn_backs == 1
+    assert [e["detail"] for e in sup.log if e["event"] == "mode"] == ["turn -> transit"]
 
 
-def test_no_turn_back_below_the_threshold_or_in_the_final_approach(small):
-    ctrl = Controller(small, make_solver("panoc"))
-    ctrl.parameters([*small.start[:2], _path_heading(ctrl) - np.radians(110)], np.zeros(3), 0.0)
-    assert ctrl.turning == 0 and not ctrl.log
+def test_no_turn_back_below_the_threshold_or_in_the_final_approach(small, supervisor):
+    sup = supervisor
+    assert sup.targets(_at(0.0, [*small.start[:2], _path_heading(sup) - np.radians(110)])).mode is Mode.TRANSIT
     # at the berth the boat turns to the berth heading, whatever the path's last leg says
     goal = np.asarray(small.goal.pose, float)
-    ctrl.parameters(goal + [0, 0, np.pi], np.zeros(3), 1.0)
-    assert ctrl.turning == 0 and not ctrl.log
+    assert sup.targets(_at(1.0, goal + [0, 0, np.pi])).mode is Mode.APPROACH
+    assert sup.turn_backs == 0 and [e["event"] for e in sup.log] == ["mode"]
 
 
-def test_started_the_wrong_way_round_it_turns_back_then_docks(small):
-    ctrl = Controller(small, make_solver("panoc"))
-    sc = replace(small, start=(*small.start[:2], _path_heading(ctrl) + np.radians(170)))
-    run = sim.run(sc, "panoc")
+def test_started_the_wrong_way_round_it_turns_back_then_docks(small, supervisor):
+    sc = replace(small, start=(*small.start[:2], _path_heading(supervisor) + np.radians(170)))
+    run = simulate(sc, solver="panoc")
     m = compute_metrics(run)
     assert m["docked"] and not m["collision"], m["reason"]
     kinds = [e["event"] for e in run.events]
     assert kinds.index("turn_back") < kinds.index("turned_back")
     astern = float(np.sum(np.maximum(-run.nu[:-1, 0], 0.0)) * run.dt)
     assert astern < 5.0  # it turned round instead of backing all the way
+    assert run.modes[0] == "turn" and run.modes[-1] == "approach"
 
 
-def test_a_turn_back_that_cannot_finish_is_given_up_and_not_retried_at_once(small):
-    ctrl = Controller(small, make_solver("panoc"))
-    back = [*small.start[:2], _path_heading(ctrl) + np.pi * 0.9]
-    ctrl.parameters(back, np.zeros(3), 10.0)
-    assert ctrl.turning
-    ctrl.parameters(back, np.zeros(3), 69.0)
-    assert ctrl.turning  # 59 s: still trying
-    ctrl.parameters(back, np.zeros(3), 70.0)
-    assert not ctrl.turning and "gave up after 60 s" in ctrl.log[-1]["detail"]
-    ctrl.parameters(back, np.zeros(3), 100.0)
-    assert not ctrl.turning  # the same turn is not retried straight away
-    ctrl.parameters(back, np.zeros(3), 130.0)
-    assert ctrl.turning and ctrl.turn_backs == 2
+def test_a_turn_back_that_cannot_finish_is_given_up_and_not_retried_at_once(small, supervisor):
+    sup = supervisor
+    back = [*small.start[:2], _path_heading(sup) + np.pi * 0.9]
+    assert sup.targets(_at(10.0, back)).mode is Mode.TURN
+    assert sup.targets(_at(69.0, back)).mode is Mode.TURN  # 59 s: still trying
+    assert sup.targets(_at(70.0, back)).mode is Mode.TRANSIT
+    assert any("gave up after 60 s" in e["detail"] for e in sup.log if e["event"] == "turned_back")
+    assert sup.targets(_at(100.0, back)).mode is Mode.TRANSIT  # not retried straight away
+    assert sup.targets(_at(130.0, back)).mode is Mode.TURN and sup.turn_backs == 2
+
+
+def test_a_stern_first_berth_stages_then_backs_in():
+    run = simulate(load_scenario(SCENARIOS / "reverse-berth.toml"))
+    assert run.docked
+    modes = [m for i, m in enumerate(run.modes) if i == 0 or run.modes[i - 1] != m]
+    assert modes == ["staging", "astern"]
+    changes = [e["detail"] for e in run.events if e["event"] == "mode"]
+    assert changes == ["staging -> astern"]

@@ -33,14 +33,18 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from autoberth import _solver as ext
-from autoberth import geometry, planner, sim
+from autoberth import geometry, planner
+from autoberth.api import simulate
 from autoberth.metrics import compute_metrics
 from autoberth.mpc import Controller
 from autoberth.outputs import write_outputs
 from autoberth.planner import PlanningError
-from autoberth.scenario import Harbor, Scenario, ScenarioError, Vessel, load_scenario, parse_scenario
+from autoberth.scenario import (FieldError, Harbor, Scenario, ScenarioError, Vessel, load_scenario,
+                                parse_scenario)
 from autoberth.solvers import make_solver
 from autoberth.solvers.base import SolveOutcome
+from autoberth.solvers.panoc import compiled_solver
+from autoberth.world import Snapshot
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
@@ -334,7 +338,7 @@ def test_fuzz_valid_scenarios_plan_and_step_cleanly(doc):
     eta, nu = np.array(sc.start, float), np.zeros(3)
     v = sc.vessel
     for k in range(3):
-        r = ctrl.step(eta, nu, k * 0.25, sc.traffic)
+        r = ctrl.step(Snapshot(t=k * 0.25, eta=eta, nu=nu, traffic=sc.traffic))
         assert np.all(np.isfinite(r.nu))
         assert np.all(r.nu >= v.nu_min - 1e-9) and np.all(r.nu <= v.nu_max + 1e-9)
         eta = eta + 0.25 * np.array([r.nu[0] * math.cos(eta[2]) - r.nu[1] * math.sin(eta[2]),
@@ -422,8 +426,13 @@ def test_fuzz_polygons_geometry_returns_or_raises_value_error(poly, d):
        goal=st.tuples(st.floats(-20, 220), st.floats(-20, 220)))
 def test_fuzz_polygons_in_the_planner_plan_or_raise_planning_error(poly, where, start, goal):
     box = ((0.0, 0.0), (200.0, 0.0), (200.0, 200.0), (0.0, 200.0))
-    harbor = Harbor(boundary=box, obstacles=(tuple(poly),)) if where == "obstacle" else \
-        Harbor(boundary=tuple(poly), obstacles=())
+    try:  # a Harbor validates itself: a bad polygon is refused when it is built
+        harbor = Harbor(boundary=box, obstacles=(tuple(poly),)) if where == "obstacle" else \
+            Harbor(boundary=tuple(poly), obstacles=())
+    except FieldError as exc:
+        assert_one_line(str(exc))
+        event("FieldError")
+        return
     try:
         pmap = planner.padded_map(harbor, Vessel())
         path = planner.plan_path(pmap, start, goal)
@@ -461,7 +470,7 @@ def test_fuzz_solver_2000_calls_no_crash(recorded):
 
 
 _NP, _NZ = ext.N_PARAMETERS, ext.N_DECISION
-_SOLVER = ext.Solver(tolerance=1e-6, lbfgs_memory=20, max_iterations=200, max_duration_ms=4.5)
+_SOLVER = compiled_solver(tolerance=1e-6, lbfgs_memory=20, max_iterations=200, max_duration_ms=4.5)
 
 
 @fuzz_settings(300)
@@ -549,7 +558,7 @@ FAULT_STEPS = [0, 10, 11, 12, 30, 50, 51]
 
 def _run(small, solver):
     seen = []
-    run = sim.run(small, solver=solver, on_step=lambda k, eta, res: seen.append(res.fallback))
+    run = simulate(small, solver=solver, on_step=lambda k, eta, res: seen.append(res.fallback))
     return run, seen
 
 
@@ -585,7 +594,7 @@ def test_worse_capped_solves_keep_the_warm_start(small, fault):
     def on_step(k, eta, res):
         applied[k] = (res.fallback, res.nu.copy(), res.warm[0].copy())
 
-    run = sim.run(small, solver=solver, on_step=on_step)
+    run = simulate(small, solver=solver, on_step=on_step)
     _assert_safe(run, small)
     for k in steps:
         fallback, nu, warm0 = applied[k]
@@ -600,7 +609,7 @@ def test_worse_capped_solves_keep_the_warm_start(small, fault):
 
 def test_fallbacks_reach_metrics_json(small, tmp_path):
     solver = Troubled(make_solver("panoc"), "nan_plan", FAULT_STEPS)
-    run = sim.run(small, solver=solver)
+    run = simulate(small, solver=solver)
     m = write_outputs(run, tmp_path)
     on_disk = json.loads((tmp_path / "metrics.json").read_text())
     assert on_disk["fallbacks"] == m["fallbacks"] == compute_metrics(run)["fallbacks"]
@@ -627,7 +636,7 @@ class Dies:
 
 def test_a_dead_solver_rides_the_shifted_plan_then_stops(small):
     seen = []
-    run = sim.run(small, solver=Dies(40), on_step=lambda k, eta, res: seen.append(res.fallback))
+    run = simulate(small, solver=Dies(40), on_step=lambda k, eta, res: seen.append(res.fallback))
     _assert_safe(run, small)
     horizon = 40
     # the shifted plan is used until it runs out (N - 1 steps), then the controlled stop
@@ -641,7 +650,7 @@ def test_a_dead_solver_rides_the_shifted_plan_then_stops(small):
 
 def test_a_dead_solver_brings_the_boat_to_rest(small):
     seen = []
-    run = sim.run(small, solver=Dies(60), on_step=lambda k, eta, res: seen.append(res.fallback))
+    run = simulate(small, solver=Dies(60), on_step=lambda k, eta, res: seen.append(res.fallback))
     _assert_safe(run, small)
     stop = seen.index("controlled_stop")
     nu = np.abs(run.nu[stop:-1])

@@ -243,7 +243,7 @@ def _inside(points, a, b):
 
 
 def test_naive_ellipse_inflation_is_not_enough():
-    # The warning in formulation.md: a + d, b + d misses the offset curve between the axes.
+    # The warning in docs/formulation.md: a + d, b + d misses the offset curve between the axes.
     a, b, d = 8.0, 3.0, 3.35
     assert _inside(_offset_curve(a, b, d), a + d, b + d).max() > 1.0
     a2, b2 = g.inflate_ellipse_axes((a, b), d)

@@ -2,9 +2,10 @@
 
 Every cost term is evaluated through the CasADi Functions (``state_cost``, ``control_cost``,
 ``terminal_cost``) with a parameter vector in which only that term's weight is nonzero, and
-checked against its closed form from formulation.md.
+checked against its closed form from docs/formulation.md.
 """
 import math
+from pathlib import Path
 
 import casadi as cs
 import numpy as np
@@ -22,6 +23,7 @@ ocp_settings = settings(deadline=None, max_examples=60)
 SIZES = Sizes()  # the default sizes; the pieces are SX Functions, cheap to build
 FORM = Formulation(SIZES)
 LAY = FORM.layout
+ROOT = Path(__file__).resolve().parents[1]
 DT = SIZES.dt
 
 finite = st.floats(-1e3, 1e3, allow_nan=False)
@@ -35,14 +37,12 @@ def blank_params(**weights):
     """p with every weight zero except those given; slots off (moving ones with a = b = 1)."""
     w = dict.fromkeys(WEIGHT_NAMES, 0.0)
     w.update(weights)
-    moving = np.zeros((SIZES.n_moving, MOVING_SLOT))
-    moving[:, 4:6] = 1.0  # CasADi divides by the semi-axes even for switched-off slots
     path = np.c_[np.linspace(0.0, 90.0, SIZES.n_path), np.zeros(SIZES.n_path)]
     return LAY.pack(eta0=(0, 0, 0), nu_prev=(0, 0, 0), eta_f=(0, 0, 0), nu_ref=(0, 0, 0),
                     nu_min=(-1, -0.5, -0.25), nu_max=(2.5, 0.5, 0.25),
                     weights=ocp.weights_vector(**w), ref_offset=0.0,
-                    boundary=np.zeros((SIZES.n_boundary, BOUNDARY_ROW)),
-                    static=np.zeros((SIZES.n_static, STATIC_SLOT)), moving=moving, path=path)
+                    boundary=LAY.empty("boundary"), static=LAY.empty("static"),
+                    moving=LAY.empty("moving"), path=path)
 
 
 def set_block(p, name, value):
@@ -60,7 +60,7 @@ def set_row(p, name, row, width, value):
 
 def box_slot(x0, x1, y0, y1, scale=1.0, on=1.0):
     """A static slot for the axis-aligned box [x0, x1] x [y0, y1] (outward normals)."""
-    return np.r_[1, 0, x1, -1, 0, -x0, 0, 1, y1, 0, -1, -y0, scale, on]
+    return ocp.STATIC.encode(halfspaces=[1, 0, x1, -1, 0, -x0, 0, 1, y1, 0, -1, -y0], scale=scale, on=on)
 
 
 def triangle_slot(vertices, scale=1.0, on=1.0):
@@ -73,7 +73,7 @@ def triangle_slot(vertices, scale=1.0, on=1.0):
         normal /= np.linalg.norm(normal)
         rows.append((normal[0], normal[1], normal @ a))
     rows.append(rows[0])
-    return np.r_[np.ravel(rows), scale, on]
+    return ocp.STATIC.encode(halfspaces=rows, scale=scale, on=on)
 
 
 def state(eta, k, p):
@@ -328,8 +328,8 @@ def test_static_triangle_with_repeated_edge():
     slot = triangle_slot(verts)
     p = with_static(slot)
     inside = (2.0, 1.0)
-    rows = slot[:12].reshape(4, 3)
-    h = rows[:, 2] - rows[:, :2] @ np.array(inside)
+    rows = slot[ocp.STATIC["halfspaces"]].reshape(ocp.HALFSPACES_PER_OBSTACLE, ocp.HALFSPACE.width)
+    h = rows[:, ocp.HALFSPACE.offset("offset")] - rows[:, ocp.HALFSPACE["normal"]] @ np.array(inside)
     assert np.all(h > 0)
     assert state((*inside, 0.0), 1, p) == pytest.approx(3 * W * np.prod(h**2), rel=1e-12)
     for outside in [(5.0, 5.0), (-1.0, 1.0), (2.0, -0.5)]:
@@ -406,7 +406,8 @@ def test_boundary_rows_switched_off_or_unused_contribute_zero():
 
 def with_ellipse(cx, cy, vx, vy, a, b, theta, on=1.0, row=0):
     p = blank_params(moving=W)
-    return set_row(p, "moving", row, MOVING_SLOT, (cx, cy, vx, vy, a, b, theta, on))
+    return set_row(p, "moving", row, MOVING_SLOT, ocp.MOVING.encode(
+        center=(cx, cy), velocity=(vx, vy), semi_axes=(a, b), rotation=theta, on=on))
 
 
 def test_ellipse_zero_outside_positive_inside():
@@ -672,3 +673,38 @@ def test_single_shooting_cost_is_the_sum_of_the_pieces():
     by_hand = sum(control(nus[k + 1], nus[k], p) + state(traj[k + 1], k + 1, p) for k in range(SIZES.horizon))
     by_hand += terminal(traj[-1], p)
     assert float(FORM.cost_function(u, p)) == pytest.approx(by_hand, rel=1e-12)
+
+
+# ----------------------------------------------------------------------------------------------
+# Slot encodings: the one definition of every field offset
+# ----------------------------------------------------------------------------------------------
+
+def test_slot_encodings_place_each_field_by_name():
+    row = ocp.MOVING.encode(center=(1, 2), velocity=(3, 4), semi_axes=(5, 6), rotation=7)
+    assert row.tolist() == [1, 2, 3, 4, 5, 6, 7, 1]  # on defaults to 1
+    assert ocp.MOVING.empty(2)[:, ocp.MOVING["semi_axes"]].tolist() == [[1, 1], [1, 1]]
+    assert ocp.MOVING.empty(2)[:, ocp.MOVING.offset("on")].tolist() == [0, 0]
+    assert ocp.STATIC.width == ocp.HALFSPACES_PER_OBSTACLE * ocp.HALFSPACE.width + 2
+    with pytest.raises(ValueError, match="missing"):
+        ocp.BOUNDARY.encode(normal=(1, 0))
+    with pytest.raises(ValueError, match="needs 2 numbers"):
+        ocp.BOUNDARY.encode(normal=(1, 0, 0), offset=1)
+    with pytest.raises(KeyError, match="no field 'radius'"):
+        ocp.MOVING.offset("radius")
+
+
+def test_the_rust_layout_is_emitted_from_the_encodings():
+    from autoberth.codegen import layout_rs
+
+    text = layout_rs(SIZES)
+    for enc in ocp.ENCODINGS:
+        assert f"pub const {enc.name.upper()}_WIDTH: usize = {enc.width};" in text
+        for field in enc.names:
+            assert f"pub const {enc.name.upper()}_{field.upper()}: usize = {enc.offset(field)};" in text
+    from autoberth.solvers import Status
+
+    for status in Status:
+        assert f'pub const STATUS_{status.name}: &str = "{status.value}";' in text
+    native = (ROOT / "rust" / "autoberth-solver" / "src" / "native.rs").read_text()
+    import re
+    assert not re.search(r"\bs\[\d+\]|row\[\d\]|STATIC_SLOT - 1", native), "a magic slot index in native.rs"

@@ -5,7 +5,6 @@ import math
 
 import numpy as np
 import pytest
-import shapely
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, Polygon
@@ -390,3 +389,17 @@ def test_tracker_rejects_bad_input():
         PathTracker(np.zeros((3, 3)))
     with pytest.raises(ValueError):
         PathTracker(np.array([[0.0, np.nan], [1.0, 1.0]]))
+
+
+def test_a_ring_that_the_library_misreads_as_self_intersecting_still_plans():
+    # Found by hypothesis: extremitypathfinder 2.7.2's own validation does not treat a ring's
+    # last and first edges as neighbours, and rounding at their shared vertex reported this
+    # valid free water as self-intersecting. The planner validates with shapely instead.
+    harbor = Harbor(boundary=rect(0, 0, 120, 120), obstacles=(
+        ((9.0, 9.0), (11.0, 9.0), (11.0, 11.0), (9.0, 11.0)),
+        ((79.21087387907224, 42.06702170419642), (79.28161108073994, 43.064516690800474),
+         (76.28912612092776, 43.27672829580358), (76.21838891926006, 42.279233309199526))))
+    pmap = padded_map(harbor, VESSEL)
+    path = plan_path(pmap, (4.0, 4.0), (100.0, 100.0))
+    assert np.allclose(path[0], (4.0, 4.0)) and np.allclose(path[-1], (100.0, 100.0))
+    assert_clear_of_padding(path, pmap, skip_first=True)

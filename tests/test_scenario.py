@@ -227,7 +227,7 @@ P = "[[40, 30], [48, 30], [48, 59], [40, 59]]"
          "harbor.obstacles[0]: edges 1 and 3 cross at (44.0, 44.5)"),
         (P, "[[40, 30], [48, 30], [52, 45], [48, 59], [40, 59]]",
          "harbor.obstacles[0]: 5 vertices; this release supports convex obstacles with 3 or 4 vertices"),
-        (P, f'{{ name = "east-pier", vertices = [[40, 30], [48, 30], [44, 40], [40, 59]] }}',
+        (P, '{ name = "east-pier", vertices = [[40, 30], [48, 30], [44, 40], [40, 59]] }',
          "harbor.obstacles[0] ('east-pier'): not convex; this release supports convex obstacles "
          "with 3 or 4 vertices"),
         ("[[0, 0], [90, 0], [90, 60], [0, 60]]", "[[0, 0], [90, 0], [45, 20], [90, 60], [0, 60]]",

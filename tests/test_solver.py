@@ -17,7 +17,7 @@ import autoberth
 from autoberth import _solver as ext
 from autoberth import ocp
 from autoberth.ocp import BOUNDARY_ROW, MOVING_SLOT, NU, STATIC_SLOT, WEIGHT_NAMES, Formulation, Sizes
-from autoberth.solvers.panoc import PanocSolver, compiled_sizes
+from autoberth.solvers.panoc import PanocSettings, PanocSolver, compiled_sizes, compiled_solver
 
 SIZES = Sizes(**ext.SIZES)
 FORM = Formulation(SIZES)
@@ -58,7 +58,7 @@ def static_slot(vertices, on=1.0):
     if len(rows) == 3:
         rows = np.r_[rows, rows[:1]]
     diam = max(np.linalg.norm(a - b) for a in vertices for b in vertices)
-    return np.r_[rows.ravel(), (2.0 / diam) ** 6, on]
+    return ocp.STATIC.encode(halfspaces=rows, scale=(2.0 / diam) ** 6, on=on)
 
 
 def ellipse_points(rng, centre, a, b, n, jitter=0.25):
@@ -80,17 +80,13 @@ def pack(*, static=(), moving=(), boundary=(), path=None, eta0=(0, 0, 0), nu_pre
          eta_f=(20, 3, 0.2), nu_ref=(1.5, 0, 0), weights=None, static_rows=None, moving_rows=None,
          boundary_rows=None):
     """ParamLayout.pack with slots filled in order and the rest switched off."""
-    bnd = np.zeros((SIZES.n_boundary, BOUNDARY_ROW)) if boundary_rows is None else boundary_rows.copy()
+    bnd = LAY.empty("boundary") if boundary_rows is None else boundary_rows.copy()
     for i, row in enumerate(boundary):
         bnd[i] = row
-    sta = np.zeros((SIZES.n_static, STATIC_SLOT)) if static_rows is None else static_rows.copy()
+    sta = LAY.empty("static") if static_rows is None else static_rows.copy()
     for i, slot in enumerate(static):
         sta[i] = slot
-    if moving_rows is None:
-        mov = np.zeros((SIZES.n_moving, MOVING_SLOT))
-        mov[:, 4:6] = 1.0  # switched-off slots keep a = b = 1: CasADi divides by them
-    else:
-        mov = moving_rows.copy()
+    mov = LAY.empty("moving") if moving_rows is None else moving_rows.copy()
     for i, slot in enumerate(moving):
         mov[i] = slot
     if path is None:
@@ -121,13 +117,14 @@ def random_params(rng):
     nu_prev = rng.uniform(NU_MIN, NU_MAX)
     # boundary: a convex polygon of 4..8 edges around the area, the unused rows zero
     n_edges = int(rng.integers(4, SIZES.n_boundary + 1))
-    bnd = np.zeros((SIZES.n_boundary, BOUNDARY_ROW))
+    bnd = LAY.empty("boundary")
     bnd[:n_edges] = boundary_rows_of(ellipse_points(rng, (10, 0), rng.uniform(25, 40),
                                                     rng.uniform(18, 30), n_edges, jitter=0.1))
     if n_edges < SIZES.n_boundary and rng.uniform() < 0.5:
-        bnd[n_edges] = (*rng.uniform(-1, 1, 3), 0.0)  # a dead row with junk in it
+        bnd[n_edges] = ocp.BOUNDARY.encode(normal=rng.uniform(-1, 1, 2), offset=rng.uniform(-1, 1),
+                                           on=0.0)  # a dead row with junk in it
     # static: 3..8 live slots at random indices, the others off (some with junk)
-    sta = np.zeros((SIZES.n_static, STATIC_SLOT))
+    sta = LAY.empty("static")
     live = rng.choice(SIZES.n_static, size=int(rng.integers(3, 9)), replace=False)
     for n in range(SIZES.n_static):
         if n in live:
@@ -136,17 +133,22 @@ def random_params(rng):
                                    int(rng.choice([3, 4])))
             sta[n] = static_slot(verts)
         elif rng.uniform() < 0.3:
-            sta[n] = np.r_[rng.uniform(-10, 10, STATIC_SLOT - 1), 0.0]
+            junk = rng.uniform(-10, 10, ocp.STATIC.offset("on"))  # every field before the on flag
+            sta[n] = ocp.STATIC.encode(halfspaces=junk[:-1], scale=junk[-1], on=0.0)
     # moving: 1..2 live ellipses; dead slots keep a = b = 1 and junk elsewhere
-    mov = np.zeros((SIZES.n_moving, MOVING_SLOT))
+    mov = LAY.empty("moving")
     live = rng.choice(SIZES.n_moving, size=int(rng.integers(1, 3)), replace=False)
     for n in range(SIZES.n_moving):
         if n in live:
             a = rng.uniform(3, 10)
-            mov[n] = (*rng.uniform([-10, -15], [30, 15]), *rng.uniform(-2, 2, 2), a,
-                      rng.uniform(1.5, a), rng.uniform(-np.pi, np.pi), 1.0)
+            mov[n] = ocp.MOVING.encode(center=rng.uniform([-10, -15], [30, 15]),
+                                       velocity=rng.uniform(-2, 2, 2),
+                                       semi_axes=(a, rng.uniform(1.5, a)),
+                                       rotation=rng.uniform(-np.pi, np.pi))
         else:
-            mov[n] = (*rng.uniform(-20, 20, 4), 1.0, 1.0, rng.uniform(-3, 3), 0.0)
+            junk = rng.uniform(-20, 20, 4)
+            mov[n] = ocp.MOVING.encode(center=junk[:2], velocity=junk[2:], semi_axes=(1.0, 1.0),
+                                       rotation=rng.uniform(-3, 3), on=0.0)
     # path window: a noisy line towards the target, sometimes with repeated points
     t = np.linspace(0, 1, SIZES.n_path)[:, None]
     path = (1 - t) * np.array(eta0[:2]) + t * np.array(eta_f[:2]) + rng.normal(0, 1.5, (SIZES.n_path, 2))
@@ -181,7 +183,8 @@ def active_params(rng, z):
     a = rng.uniform(3, 8)
     centre = traj[k, :2] + rng.uniform(-1, 1, 2) - v * k * DT
     start = lay["moving"].start + int(rng.integers(0, SIZES.n_moving)) * MOVING_SLOT
-    p[start:start + MOVING_SLOT] = (*centre, *v, a, rng.uniform(2, a), rng.uniform(-np.pi, np.pi), 1.0)
+    p[start:start + MOVING_SLOT] = ocp.MOVING.encode(center=centre, velocity=v, semi_axes=(a, rng.uniform(2, a)),
+                                                     rotation=rng.uniform(-np.pi, np.pi))
     # a boundary edge that the end of the trajectory crosses
     d = traj[-1, :2] - traj[0, :2]
     if np.linalg.norm(d) < 1e-6:
@@ -189,7 +192,7 @@ def active_params(rng, z):
     d /= np.linalg.norm(d)
     b = float(d @ traj[-1, :2]) - 1.0
     start = lay["boundary"].start + int(rng.integers(0, SIZES.n_boundary)) * BOUNDARY_ROW
-    p[start:start + BOUNDARY_ROW] = (*d, b, 1.0)
+    p[start:start + BOUNDARY_ROW] = ocp.BOUNDARY.encode(normal=d, offset=b)
     return p
 
 
@@ -217,7 +220,7 @@ def reference():
 
 @pytest.fixture(scope="module", params=BACKENDS)
 def solver(request):
-    return ext.Solver(backend=request.param)
+    return compiled_solver(backend=request.param)
 
 
 def assert_cost_equal(got, expected, rel=1e-9):
@@ -249,7 +252,7 @@ def test_sizes_match_the_formulation():
     assert ext.N_PARAMETERS == LAY.size
     assert set(ext.SIZES) == {"horizon", "dt", "n_static", "n_moving", "n_path", "n_boundary"}
     assert compiled_sizes() == SIZES
-    s = ext.Solver()
+    s = compiled_solver()
     assert (s.n_decision, s.n_parameters) == (ext.N_DECISION, ext.N_PARAMETERS)
 
 
@@ -311,14 +314,15 @@ def test_switched_off_slots_are_ignored(solver):
     junk = p.copy()
     for n in range(2, SIZES.n_static):
         start = LAY["static"].start + n * STATIC_SLOT
-        junk[start:start + STATIC_SLOT - 1] = rng.uniform(-5, 5, STATIC_SLOT - 1)
+        on = start + ocp.STATIC.offset("on")
+        junk[start:on] = rng.uniform(-5, 5, on - start)  # every field before the on flag
     for n in range(1, SIZES.n_moving):
         start = LAY["moving"].start + n * MOVING_SLOT
-        junk[start:start + 4] = rng.uniform(-5, 5, 4)
-        junk[start + 6] = rng.uniform(-3, 3)
+        junk[start + ocp.MOVING.offset("center"):start + ocp.MOVING.offset("semi_axes")] = rng.uniform(-5, 5, 4)
+        junk[start + ocp.MOVING.offset("rotation")] = rng.uniform(-3, 3)
     for m in range(4, SIZES.n_boundary):
         start = LAY["boundary"].start + m * BOUNDARY_ROW
-        junk[start:start + 3] = rng.uniform(-5, 5, 3)
+        junk[start:start + ocp.BOUNDARY.offset("on")] = rng.uniform(-5, 5, 3)
     assert solver.cost(z, junk) == pytest.approx(solver.cost(z, p), rel=1e-13)
     np.testing.assert_allclose(solver.gradient(z, junk), solver.gradient(z, p), rtol=1e-12, atol=1e-12)
 
@@ -329,9 +333,10 @@ def test_native_scales_a_boundary_row_by_its_on_flag(reference):
     z = rng.uniform(0, 1, NZ)
     p = only(active_params(rng, z), "boundary")
     rows = p[LAY["boundary"]].reshape(SIZES.n_boundary, BOUNDARY_ROW)
-    rows[rows[:, 3] != 0, 3] = 2.0
+    on = ocp.BOUNDARY.offset("on")
+    rows[rows[:, on] != 0, on] = 2.0
     p[LAY["boundary"]] = rows.ravel()
-    native = ext.Solver(backend="native")
+    native = compiled_solver(backend="native")
     assert_cost_equal(native.cost(z, p), cost(z, p))
     assert_grad_equal(native.gradient(z, p), grad(z, p))
 
@@ -351,7 +356,7 @@ def finite_difference(f, z, h=1e-6):
 
 @pytest.mark.parametrize("seed", [0, 1, 2, 1000, 1001, 1002])
 def test_native_gradient_matches_finite_differences(seed):
-    s = ext.Solver(backend="native")
+    s = compiled_solver(backend="native")
     rng = np.random.default_rng(seed)
     z = rng.uniform(0.05, 0.95, NZ)
     p = active_params(rng, z) if seed >= 1000 else random_params(rng)
@@ -372,7 +377,7 @@ Z0 = np.full(NZ, 0.5)
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("size_delta", [-1, 1, -NZ])
 def test_wrong_lengths_raise_value_error_naming_the_argument(backend, size_delta):
-    s = ext.Solver(backend=backend)
+    s = compiled_solver(backend=backend)
     bad_p = np.zeros(max(LAY.size + size_delta, 0))
     bad_z = np.zeros(NZ + size_delta)
     with pytest.raises(ValueError, match=rf"^params must have length {LAY.size}, got {bad_p.size}"):
@@ -389,7 +394,7 @@ def test_wrong_lengths_raise_value_error_naming_the_argument(backend, size_delta
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
 def test_non_finite_inputs_raise_value_error_naming_the_index(backend, bad):
-    s = ext.Solver(backend=backend)
+    s = compiled_solver(backend=backend)
     for i in (0, 17, LAY.size - 1):
         p = P0.copy()
         p[i] = bad
@@ -426,14 +431,14 @@ def test_non_finite_inputs_raise_value_error_naming_the_index(backend, bad):
 ])
 def test_bad_constructor_arguments_raise_value_error(kwargs, match):
     with pytest.raises(ValueError, match=match):
-        ext.Solver(**kwargs)
+        compiled_solver(**kwargs)
 
 
 @pytest.mark.parametrize("kwargs", [dict(lbfgs_memory=-1), dict(max_iterations=-5),
                                     dict(tolerance="small"), dict(backend=3)])
 def test_wrongly_typed_constructor_arguments_raise(kwargs):
     with pytest.raises((TypeError, ValueError, OverflowError)):
-        ext.Solver(**kwargs)
+        compiled_solver(**kwargs)
 
 
 BAD_ARRAYS = {
@@ -450,7 +455,7 @@ BAD_ARRAYS = {
 @pytest.mark.parametrize("kind", BAD_ARRAYS)
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_bad_arrays_raise_type_or_value_error(kind, backend):
-    s = ext.Solver(backend=backend)
+    s = compiled_solver(backend=backend)
     bad_p, bad_z = BAD_ARRAYS[kind](P0), BAD_ARRAYS[kind](Z0)
     calls = [lambda: s.solve(bad_p, Z0), lambda: s.solve(P0, bad_z), lambda: s.cost(bad_z, P0),
              lambda: s.cost(Z0, bad_p), lambda: s.gradient(bad_z, P0), lambda: s.gradient(Z0, bad_p),
@@ -459,13 +464,13 @@ def test_bad_arrays_raise_type_or_value_error(kind, backend):
         with pytest.raises((TypeError, ValueError)):
             call()
     # and the solver still works afterwards
-    assert s.cost(Z0, P0) == pytest.approx(ext.Solver(backend=backend).cost(Z0, P0), rel=0)
+    assert s.cost(Z0, P0) == pytest.approx(compiled_solver(backend=backend).cost(Z0, P0), rel=0)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_overflowing_cost_is_reported_not_raised(backend):
     """A non-finite cost is a status, with the warm start handed back, not a crash."""
-    s = ext.Solver(backend=backend)
+    s = compiled_solver(backend=backend)
     p = P0.copy()
     p[LAY["eta_f"].start] = 1e300  # (x_N - x_f)^2 overflows
     z0 = np.linspace(-0.5, 1.5, NZ)  # outside the box: clipped before solving
@@ -482,16 +487,16 @@ def test_overflowing_cost_is_reported_not_raised(backend):
 # ----------------------------------------------------------------------------------------------
 
 def test_defaults_and_getters():
-    s = ext.Solver()
+    with pytest.raises(TypeError):
+        ext.Solver()  # no defaults in Rust: they are defined once, in PanocSettings
+    d = PanocSettings()
+    s = compiled_solver()
     assert (s.backend, s.tolerance, s.lbfgs_memory, s.max_iterations, s.max_duration_ms) == (
-        "native", 1e-5, 10, 500, None)
-    s = ext.Solver(tolerance=1e-7, lbfgs_memory=25, max_iterations=77, max_duration_ms=12.5,
-                   backend="casadi")
+        "native", d.tolerance, d.lbfgs_memory, d.max_iterations, None)
+    s = compiled_solver("casadi", tolerance=1e-7, lbfgs_memory=25, max_iterations=77, max_duration_ms=12.5)
     assert (s.backend, s.tolerance, s.lbfgs_memory, s.max_iterations) == ("casadi", 1e-7, 25, 77)
     assert s.max_duration_ms == pytest.approx(12.5, rel=1e-9)
-    s = ext.Solver(1e-4, 3, 9, None, "native")  # positional, in the documented order
-    assert (s.tolerance, s.lbfgs_memory, s.max_iterations, s.max_duration_ms, s.backend) == (
-        1e-4, 3, 9, None, "native")
+    assert PanocSettings.realtime().max_duration_ms == PanocSettings.REALTIME_CAP_MS
     with pytest.raises(AttributeError):
         s.tolerance = 1.0  # type: ignore[misc]  # read-only, as the stub says
 
@@ -517,7 +522,7 @@ def solved():
     z0 = warm_start(p)
     out = {}
     for backend in BACKENDS:
-        s = ext.Solver(tolerance=1e-5, lbfgs_memory=10, max_iterations=2000, backend=backend)
+        s = compiled_solver(tolerance=1e-5, lbfgs_memory=10, max_iterations=2000, backend=backend)
         first = s.solve(p, z0)
         again = s.solve(p, np.array(first.z))
         out[backend] = (s, first, again)
@@ -565,7 +570,7 @@ def test_solve_is_repeatable(backend):
     """The PANOC cache is reset between solves: the same input gives the same answer."""
     p = realistic_params()
     z0 = warm_start(p)
-    s = ext.Solver(backend=backend)
+    s = compiled_solver(backend=backend)
     a = s.solve(p, z0)
     s.solve(random_params(np.random.default_rng(1)), np.full(NZ, 0.3))  # something else between
     b = s.solve(p, z0)
@@ -576,7 +581,7 @@ def test_solve_is_repeatable(backend):
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_max_duration_caps_a_cold_start(backend):
     p = realistic_params()
-    s = ext.Solver(tolerance=1e-5, max_iterations=10_000, max_duration_ms=0.05, backend=backend)
+    s = compiled_solver(tolerance=1e-5, max_iterations=10_000, max_duration_ms=0.05, backend=backend)
     r = s.solve(p, np.full(NZ, 0.5))
     assert r.status in ("max_duration", "converged")
     assert np.all(np.isfinite(r.z)) and np.all(r.z >= 0) and np.all(r.z <= 1)
@@ -590,8 +595,8 @@ def test_max_duration_caps_a_cold_start(backend):
 def test_a_generous_duration_cap_changes_nothing(backend):
     p = realistic_params()
     z0 = warm_start(p)
-    free = ext.Solver(backend=backend).solve(p, z0)
-    capped = ext.Solver(max_duration_ms=1e7, backend=backend).solve(p, z0)
+    free = compiled_solver(backend=backend).solve(p, z0)
+    capped = compiled_solver(max_duration_ms=1e7, backend=backend).solve(p, z0)
     assert capped.status == free.status == "converged"
     assert capped.iterations == free.iterations
     np.testing.assert_array_equal(capped.z, free.z)
@@ -600,7 +605,7 @@ def test_a_generous_duration_cap_changes_nothing(backend):
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_max_iterations_caps(backend):
     p = realistic_params()
-    s = ext.Solver(max_iterations=3, backend=backend)
+    s = compiled_solver(max_iterations=3, backend=backend)
     r = s.solve(p, warm_start(p))
     assert r.status == "max_iterations"
     assert r.iterations == 3
@@ -612,9 +617,9 @@ def test_max_iterations_caps(backend):
 def test_concurrent_solves_match_sequential_ones(backend):
     """The GIL is released while solving; the generated C is behind a lock. Same answers."""
     problems = [(random_params(np.random.default_rng(s)), np.full(NZ, 0.5)) for s in range(4)]
-    sequential = [ext.Solver(backend=backend).solve(p, z) for p, z in problems]
+    sequential = [compiled_solver(backend=backend).solve(p, z) for p, z in problems]
     with ThreadPoolExecutor(max_workers=4) as pool:
-        parallel = list(pool.map(lambda pz: ext.Solver(backend=backend).solve(*pz), problems))
+        parallel = list(pool.map(lambda pz: compiled_solver(backend=backend).solve(*pz), problems))
     for a, b in zip(sequential, parallel):
         assert (a.status, a.iterations, a.cost) == (b.status, b.iterations, b.cost)
         np.testing.assert_array_equal(a.z, b.z)

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from autoberth import sim
+from autoberth.api import simulate
 from autoberth.metrics import compute_metrics
 from autoberth.mpc import MpcConfig
 from autoberth.scenario import ScenarioError, load_scenario, parse_scenario
@@ -24,14 +24,14 @@ def scenario(name):
 
 @lru_cache(maxsize=None)
 def result(name):
-    run = sim.run(scenario(name))
+    run = simulate(scenario(name))
     return run, compute_metrics(run)
 
 
 @lru_cache(maxsize=None)
 def without_traffic(name):
     sc = replace(scenario(name), traffic=(), events=())
-    run = sim.run(sc)
+    run = simulate(sc)
     return compute_metrics(run)
 
 

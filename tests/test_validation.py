@@ -16,12 +16,11 @@ from __future__ import annotations
 import atexit
 import copy
 import math
-import os
 import shutil
 import subprocess
 import sys
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
 
@@ -33,7 +32,9 @@ from autoberth import _solver as ext
 from autoberth import geometry, ocp, planner
 from autoberth.ocp import Formulation, ParamLayout, Sizes
 from autoberth.planner import PathTracker, PlanningError
-from autoberth.scenario import Harbor, ScenarioError, Vessel, load_scenario, parse_scenario
+from autoberth.scenario import FieldError, Harbor, ScenarioError, Vessel, load_scenario, parse_scenario
+from autoberth.world import Snapshot
+from autoberth.solvers.panoc import compiled_solver
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "bad-inputs.md"
@@ -108,10 +109,8 @@ def blocks(**changes):
     b = dict(eta0=np.zeros(3), nu_prev=np.zeros(3), eta_f=np.array([20.0, 3.0, 0.2]),
              nu_ref=np.array([1.5, 0, 0]), nu_min=np.array([-1.0, -0.5, -0.25]),
              nu_max=np.array([2.5, 0.5, 0.25]), weights=np.ones(len(ocp.WEIGHT_NAMES)),
-             ref_offset=12.5 / 3, boundary=np.zeros((s.n_boundary, 4)),
-             static=np.zeros((s.n_static, ocp.STATIC_SLOT)), moving=np.zeros((s.n_moving, 8)),
-             path=np.c_[np.linspace(0, 20, s.n_path), np.zeros(s.n_path)])
-    b["moving"][:, 4:6] = 1.0
+             ref_offset=12.5 / 3, boundary=LAY.empty("boundary"), static=LAY.empty("static"),
+             moving=LAY.empty("moving"), path=np.c_[np.linspace(0, 20, s.n_path), np.zeros(s.n_path)])
     b.update(changes)
     return b
 
@@ -154,21 +153,8 @@ def ipopt():
     return _IPOPT
 
 
-_SMALL = None
-
-
-def controller():
-    global _SMALL
-    if _SMALL is None:
-        from autoberth.mpc import Controller
-        from autoberth.solvers import make_solver
-
-        _SMALL = Controller(load_scenario(ROOT / "scenarios" / "small.toml"), make_solver("panoc"))
-    return _SMALL
-
-
 def ext_solver():
-    return ext.Solver()
+    return compiled_solver()
 
 
 Z0 = np.full(ext.N_DECISION, 0.5)
@@ -197,9 +183,8 @@ def cli(*args, toml: str | None = None, file: str = "bad.toml"):
     def run():
         if toml is not None:
             (_CLI_DIR / file).write_text(toml)
-        env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
         r = subprocess.run([sys.executable, "-m", "autoberth.cli", *args], cwd=_CLI_DIR,
-                           capture_output=True, text=True, timeout=600, env=env)
+                           capture_output=True, text=True, timeout=600)
         lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
         return r.returncode, lines, "Traceback" in r.stderr
 
@@ -339,22 +324,23 @@ CASES: list[Case] = [
          lambda: geometry.boundary_clearance(geometry.hull_polygon((0, 0, 0), 12.5, 3.9), [[0, 0], [1, 0]]),
          ValueError, "boundary: needs at least 3 vertices, got 2"),
     # --- planner -------------------------------------------------------------------------------
-    Case("planner", "padded_map: boundary with a NaN corner",
-         lambda: planner.padded_map(Harbor(boundary=((0, 0), (90, 0), (NAN, 60)), obstacles=()), Vessel()),
-         PlanningError, "harbor.boundary: coordinates must be finite numbers"),
-    Case("planner", "padded_map: empty boundary",
-         lambda: planner.padded_map(Harbor(boundary=(), obstacles=()), Vessel()), PlanningError,
+    Case("scenario", "Harbor: boundary with a NaN corner (built in code)",
+         lambda: Harbor(boundary=((0, 0), (90, 0), (NAN, 60)), obstacles=()),
+         FieldError, "harbor.boundary: coordinates must be finite numbers"),
+    Case("scenario", "Harbor: empty boundary (built in code)",
+         lambda: Harbor(boundary=(), obstacles=()), FieldError,
          "harbor.boundary: needs at least 3 distinct vertices, got 0"),
-    Case("planner", "padded_map: obstacle with a repeated vertex",
-         lambda: planner.padded_map(Harbor(boundary=HARBOR.boundary,
-                                           obstacles=(((10, 10), (20, 10), (20, 10), (10, 20)),)), Vessel()),
-         PlanningError, "harbor.obstacles[0]: vertex 2 repeats vertex 1 at (20, 10)"),
+    Case("scenario", "Harbor: obstacle with a repeated vertex (built in code)",
+         lambda: Harbor(boundary=HARBOR.boundary, obstacles=(((10, 10), (20, 10), (20, 10), (10, 20)),)),
+         FieldError, "harbor.obstacles[0]: vertex 2 repeats vertex 1 at (20, 10)"),
+    Case("scenario", "replace(scenario, start=...) onto a pier (validated like a file)",
+         lambda: replace(load_scenario(ROOT / "scenarios" / "small.toml"), start=(44.0, 40.0, 0.0)),
+         FieldError, "start.pose: hull overlaps obstacle 0 by 10.25 m (needs >= 0.50 m safety margin)"),
     Case("planner", "padded_map: Vessel(length=nan)",
          lambda: planner.padded_map(HARBOR, Vessel(length=NAN)), ValueError,
          "Vessel.length must be a finite number > 0, got nan"),
-    Case("planner", "padded_map: safety_margin = -1",
-         lambda: planner.padded_map(Harbor(boundary=HARBOR.boundary, obstacles=(), safety_margin=-1.0),
-                                    Vessel()), PlanningError,
+    Case("scenario", "Harbor: safety_margin = -1 (built in code)",
+         lambda: Harbor(boundary=HARBOR.boundary, obstacles=(), safety_margin=-1.0), FieldError,
          "harbor.safety_margin must be a finite number >= 0, got -1.0"),
     Case("planner", "padded_map: padding = nan", lambda: planner.padded_map(HARBOR, Vessel(), padding=NAN),
          PlanningError, "padding must be a finite number >= 0, got nan"),
@@ -476,7 +462,7 @@ CASES: list[Case] = [
     Case("solver", "_solver.Solver.solve: params of 1e300", lambda: ext_solver().solve(np.full(LAY.size, 1e300), Z0),
          None, "accepted: status 'not_finite', cost NaN, z the clipped warm start",
          check=lambda r: r.status == "not_finite" and math.isnan(r.cost) and np.array_equal(r.z, Z0)),
-    Case("solver", "_solver.Solver(max_iterations=0)", lambda: ext.Solver(max_iterations=0), ValueError,
+    Case("solver", "_solver.Solver(max_iterations=0)", lambda: compiled_solver(max_iterations=0), ValueError,
          "max_iterations must be at least 1, got 0"),
     Case("solver", "make_solver('nope')",
          lambda: __import__("autoberth.solvers", fromlist=["x"]).make_solver("nope"), ValueError,
@@ -492,12 +478,14 @@ CASES: list[Case] = [
          lambda: __import__("autoberth.solvers.casadi_nlp", fromlist=["x"]).FatropMultipleShooting(max_iter=0),
          ValueError, "fatrop: max_iter must be a positive integer, got 0"),
     # --- the controller ------------------------------------------------------------------------
-    Case("mpc", "Controller.step: eta = (nan, 15, 0)", lambda: controller().step((NAN, 15, 0), (0, 0, 0), 0.0),
+    Case("mpc", "Snapshot: eta = (nan, 15, 0)", lambda: Snapshot(t=0.0, eta=(NAN, 15, 0), nu=(0, 0, 0)),
          ValueError, "eta must be 3 finite numbers (x, y, psi), got [nan, 15.0, 0.0]"),
-    Case("mpc", "Controller.step: nu_prev = (nan, 0, 0)", lambda: controller().step((12, 15, 0), (NAN, 0, 0), 0.0),
+    Case("mpc", "Snapshot: nu_prev = (nan, 0, 0)", lambda: Snapshot(t=0.0, eta=(12, 15, 0), nu=(NAN, 0, 0)),
          ValueError, "nu_prev must be 3 finite numbers (u, v, r), got [nan, 0.0, 0.0]"),
-    Case("mpc", "Controller.step: eta of 2 numbers", lambda: controller().step((12, 15), (0, 0, 0), 0.0),
+    Case("mpc", "Snapshot: eta of 2 numbers", lambda: Snapshot(t=0.0, eta=(12, 15), nu=(0, 0, 0)),
          ValueError, "eta must be 3 finite numbers (x, y, psi), got [12.0, 15.0]"),
+    Case("mpc", "Snapshot: t = nan", lambda: Snapshot(t=NAN, eta=(12, 15, 0), nu=(0, 0, 0)),
+         ValueError, "t must be a finite time >= 0 s, got nan"),
     Case("mpc", "MpcConfig(stop_decel=(nan, 0.25, 0.15))",
          lambda: __import__("autoberth.mpc", fromlist=["x"]).MpcConfig(stop_decel=(NAN, 0.25, 0.15)),
          ValueError, "MpcConfig.stop_decel must be 3 finite numbers > 0, got (nan, 0.25, 0.15)"),

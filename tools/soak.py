@@ -38,15 +38,13 @@ import argparse
 import gc
 import json
 import math
-import os
 import re
 import time
 from collections import Counter
 from pathlib import Path
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
-import numpy as np  # noqa: E402
+import autoberth  # noqa: F401  (first: it sets OPENBLAS_NUM_THREADS before numpy loads)
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
@@ -95,10 +93,10 @@ def load(name: str):
 
 def recorded_problems(name: str = "small") -> list[tuple[np.ndarray, np.ndarray]]:
     """(p, warm start) of every MPC step of one PANOC docking of a shipped scenario."""
-    from autoberth import sim
+    from autoberth.api import simulate
 
     rec: list[tuple[np.ndarray, np.ndarray]] = []
-    sim.run(load(name), "panoc", on_step=lambda k, eta, res: rec.append((res.params.copy(),
+    simulate(load(name), solver="panoc", on_step=lambda k, eta, res: rec.append((res.params.copy(),
                                                                           res.warm.copy())))
     return rec
 
@@ -244,15 +242,15 @@ def fuzz_solver(calls: int, seed: int = 0, base: list | None = None,
     """``calls`` fuzzed calls of the compiled solver and PanocSolver (see the module docstring)."""
     from autoberth import _solver as ext
     from autoberth.solvers.base import SolveOutcome
-    from autoberth.solvers.panoc import PanocSolver
+    from autoberth.solvers.panoc import PanocSolver, compiled_solver
 
     rng = np.random.default_rng(seed)
     n_p, n_z = ext.N_PARAMETERS, ext.N_DECISION
     base = base if base is not None else recorded_problems("small")
     solvers = {
-        "native": ext.Solver(tolerance=1e-6, lbfgs_memory=20, max_iterations=MAX_ITERATIONS,
+        "native": compiled_solver(tolerance=1e-6, lbfgs_memory=20, max_iterations=MAX_ITERATIONS,
                              max_duration_ms=cap_ms, backend="native"),
-        "casadi": ext.Solver(tolerance=1e-6, lbfgs_memory=20, max_iterations=MAX_ITERATIONS,
+        "casadi": compiled_solver(tolerance=1e-6, lbfgs_memory=20, max_iterations=MAX_ITERATIONS,
                              max_duration_ms=cap_ms, backend="casadi"),
     }
     wrapper = PanocSolver(max_duration_ms=cap_ms, max_iterations=MAX_ITERATIONS)
@@ -387,10 +385,10 @@ def _fuzz_python_layer(rng, wrapper, p, base, stats: FuzzStats, outcome_type) ->
 
 def docking(name: str, solver) -> dict:
     """One full docking: closed loop, metrics, strict JSON (no NaN)."""
-    from autoberth import sim
+    from autoberth.api import simulate
     from autoberth.metrics import compute_metrics
 
-    run = sim.run(load(name), solver=solver)
+    run = simulate(load(name), solver=solver)
     m = compute_metrics(run)
     json.dumps(m, allow_nan=False)
     return m
@@ -407,10 +405,10 @@ def soak(solves: int, dockings: int, rounds: int = 100, window: int = 10, log=pr
     t0 = time.perf_counter()
     warm_docked = {}
     for name in SHIPPED:  # warm-up: one docking of each, recording its problems
-        from autoberth import sim
+        from autoberth.api import simulate
 
         rec: list = []
-        run = sim.run(load(name), solver=solver,
+        run = simulate(load(name), solver=solver,
                       on_step=lambda k, eta, res: rec.append((res.params.copy(), res.warm.copy())))
         warm_docked[name] = bool(run.docked)
         problems.extend(rec)

@@ -9,15 +9,17 @@ from typing import Final, Literal, TypedDict, final
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Solver", "SolveResult", "build_profile", "N_DECISION", "N_PARAMETERS", "SIZES"]
+__all__ = ["Solver", "SolveResult", "build_profile", "ENGINE_VERSION", "N_DECISION", "N_PARAMETERS",
+           "SIZES"]
 
 _BackendName = Literal["native", "casadi"]
-_Status = Literal["converged", "max_iterations", "max_duration", "not_finite", "cost_error"]
 
 #: Number of decision variables, 3 N (scaled controls z in [0, 1]).
 N_DECISION: Final[int]
 #: Length of the parameter vector (layout in ``autoberth.ocp.ParamLayout``).
 N_PARAMETERS: Final[int]
+#: The optimization_engine version linked in (read from Cargo.lock at build time).
+ENGINE_VERSION: Final[str]
 class _Sizes(TypedDict):
     """The fields of ``autoberth.ocp.Sizes``, so ``Sizes(**SIZES)`` type-checks."""
 
@@ -45,7 +47,8 @@ class SolveResult:
     def cost(self) -> float:
         """Cost at ``z`` (NaN when the solver failed)."""
     @property
-    def status(self) -> _Status: ...
+    def status(self) -> str:
+        """A value of ``autoberth.solvers.Status`` (the strings are emitted from it)."""
     @property
     def iterations(self) -> int: ...
     @property
@@ -66,12 +69,15 @@ class Solver:
 
     def __new__(
         cls,
-        tolerance: float = 1e-5,
-        lbfgs_memory: int = 10,
-        max_iterations: int = 500,
-        max_duration_ms: float | None = None,
-        backend: str = "native",  # "native" or "casadi"; anything else raises ValueError
-    ) -> Solver: ...
+        *,
+        tolerance: float,
+        lbfgs_memory: int,
+        max_iterations: int,
+        max_duration_ms: float | None,
+        backend: str,  # "native" or "casadi"; anything else raises ValueError
+    ) -> Solver:
+        """Every setting is required: the defaults live in ``autoberth.solvers.PanocSettings``
+        (``autoberth.solvers.panoc.compiled_solver`` fills them in)."""
     @property
     def n_decision(self) -> int: ...
     @property

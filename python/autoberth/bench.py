@@ -15,14 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import sim
+from .api import simulate
 from .metrics import compute_metrics
 from .mpc import MpcConfig
 from .ocp import Formulation, Sizes
-from .solvers import make_solver
+from .solvers import Status, make_solver
 
 DRIVER = "panoc"
-FAILED = frozenset({"not_finite", "cost_error", "error", "infeasible"})
 ABS_SLACK = 1e-3  # cost units: "within 1 %" also passes within this absolute slack (tiny costs)
 
 
@@ -39,15 +38,16 @@ def _cpu() -> str:
 def provenance() -> dict:
     import casadi
 
-    from . import _solver
+    from .solvers.panoc import PanocSettings, extension
 
-    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    ext = extension()
     return {
-        "build_profile": _solver.build_profile(),
-        "sizes": dict(_solver.SIZES),
+        "build_profile": ext.build_profile(),
+        "sizes": dict(ext.SIZES),
+        "panoc_settings": PanocSettings().kwargs(),
         "casadi": casadi.__version__,
         "numpy": np.__version__,
-        "optimization_engine": "0.12.0",
+        "optimization_engine": ext.ENGINE_VERSION,
         "python": platform.python_version(),
         "cpu": _cpu(),
         "cores": os.cpu_count(),
@@ -98,7 +98,7 @@ def paired_run(scenario, solvers: dict, form: Formulation, progress=None) -> tup
         if progress:
             progress()
 
-    run = sim.run(scenario, config=MpcConfig(sizes=form.sizes), solver=solvers[DRIVER], on_step=on_step)
+    run = simulate(scenario, config=MpcConfig(sizes=form.sizes), solver=solvers[DRIVER], on_step=on_step)
     return records, compute_metrics(run)
 
 
@@ -116,9 +116,9 @@ def summarize(records: list[dict], names: list[str]) -> dict:
             times.append(s["wall_ms"])
             iters.append(s["iterations"])
             viol.append(s["bound_violation"])
-            if s["status"] in FAILED or s["cost"] is None or s["bound_violation"] > 1e-6:
+            if Status(s["status"]).failed or s["cost"] is None or s["bound_violation"] > 1e-6:
                 failures += 1  # no usable plan
-            elif s["status"] != "converged":
+            elif s["status"] != Status.CONVERGED:
                 capped += 1  # stopped by its iteration or time cap: the best iterate, usable
             if d["wall_ms"] > 0:
                 ratios.append(s["wall_ms"] / d["wall_ms"])
@@ -253,17 +253,17 @@ def run_bench(scenarios, solver_names, horizons=(40,), out: Path = Path("bench-o
     from rich.console import Console
     from rich.progress import Progress
 
-    from . import _solver
+    from .solvers.panoc import extension
 
     console = Console(stderr=True)
     prov = provenance()
     if prov["build_profile"] != "release":
         raise RuntimeError(f"refusing to benchmark a {prov['build_profile']} build: run ./build.sh")
-    sizes = Sizes(**_solver.SIZES)
+    sizes = Sizes(**extension().SIZES)
     for h in horizons:
         if h != sizes.horizon:
             console.print(f"[yellow]horizon {h}: the compiled solver is N = {sizes.horizon}; "
-                          f"regenerate with codegen/generate.py --horizon {h} and rebuild to bench it[/]")
+                          f"run the scaling study (--horizon {h}) to bench it[/]")
     names = [DRIVER] + [n for n in solver_names if n != DRIVER]
     form = Formulation(sizes)
     out.mkdir(parents=True, exist_ok=True)
@@ -281,7 +281,7 @@ def run_bench(scenarios, solver_names, horizons=(40,), out: Path = Path("bench-o
             if closed_loop:
                 for n in names[1:]:
                     task = bar.add_task(f"closed loop {sc.name} / {n}", total=sc.goal.time_limit)
-                    run = sim.run(sc, n, MpcConfig(sizes=sizes),
+                    run = simulate(sc, solver=n, config=MpcConfig(sizes=sizes),
                                   progress=lambda t, total, task=task: bar.update(task, completed=t))
                     closed[(sc.name, n)] = compute_metrics(run)
                     bar.update(task, completed=sc.goal.time_limit)

@@ -6,8 +6,8 @@ exit 1 = ran but did not dock (or made contact), exit 2 = bad input or no path.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
+import tempfile
 from pathlib import Path
 
 EXIT_NOT_DOCKED = 1
@@ -35,26 +35,51 @@ def _progress():
                     TimeRemainingColumn(), transient=True, disable=not sys.stderr.isatty())
 
 
-def cmd_dock(args) -> int:
-    from . import sim
-    from .outputs import write_outputs
-    from .planner import PlanningError
+def _out_dir(text: str) -> Path:
+    """The --out folder, created and proven writable before any simulation starts."""
+    if not text.strip():
+        raise CliError("--out: needs a folder, got an empty string")
+    out = Path(text)
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out: {text} is a file, not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as exc:
+        raise CliError(f"--out: cannot write into {text}: {exc.strerror or exc}") from None
+    return out
+
+
+def _check_solver(name: str, flag: str) -> None:
     from .solvers import SOLVER_NAMES
 
-    if args.solver not in SOLVER_NAMES:
-        raise CliError(f"--solver: unknown solver {args.solver!r}; choose one of {', '.join(SOLVER_NAMES)}")
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise CliError(f"--out: {args.out} is a file, not a folder")
+    if name not in SOLVER_NAMES:
+        raise CliError(f"{flag}: unknown solver {name!r}; choose one of {', '.join(SOLVER_NAMES)}")
+
+
+def cmd_dock(args) -> int:
+    from .api import simulate
+    from .outputs import write_outputs
+    from .planner import PlanningError
+    from .plants import check_environment
+    from .scenario import ScenarioError
+
+    _check_solver(args.solver, "--solver")
     scenario = _load(args.scenario)
+    try:
+        check_environment(scenario, "kinematic")
+    except ScenarioError as exc:
+        raise CliError(str(exc)) from None
+    out = _out_dir(args.out)
     with _progress() as bar:
         task = bar.add_task(f"docking {scenario.name}", total=scenario.goal.time_limit)
         try:
-            run = sim.run(scenario, args.solver, record_predictions=args.animate,
-                          progress=lambda t, total: bar.update(task, completed=t))
+            run = simulate(scenario, solver=args.solver, realtime=args.realtime, record_predictions=args.animate,
+                           progress=lambda t, total: bar.update(task, completed=t))
         except PlanningError as exc:
             raise CliError(f"{args.scenario}: {exc}") from None
-    m = write_outputs(run, args.out, animate=args.animate)
+    m = write_outputs(run, out, animate=args.animate)
     sm = m["solve_ms"]
     print(f"{scenario.name}: {'DOCKED' if m['docked'] else 'NOT DOCKED'} ({m['reason']}) with {m['solver']}"
           f" in {m['time_to_dock_s'] if m['docked'] else run.t[-1]:.1f} s;"
@@ -75,11 +100,10 @@ def cmd_bench(args) -> int:
     from .bench import run_bench
 
     from .ocp import Sizes
-    from .solvers import SOLVER_NAMES
 
-    unknown = [n for n in args.solvers.split(",") if n.strip() and n.strip() not in SOLVER_NAMES]
-    if unknown:
-        raise CliError(f"--solvers: unknown solver {unknown[0].strip()!r}; choose one of {', '.join(SOLVER_NAMES)}")
+    for name in args.solvers.split(","):
+        if name.strip():
+            _check_solver(name.strip(), "--solvers")
     scenarios = [_load(s) for s in args.scenarios]
     default = Sizes()
     if set(args.horizon) != {default.horizon} or set(args.static_slots) != {default.n_static}:
@@ -99,10 +123,12 @@ def cmd_table(args) -> int:
     them against the same scenario without them."""
     from dataclasses import replace
 
-    from . import sim
+    from .api import simulate
     from .metrics import compute_metrics
     from .planner import PlanningError
+    from .scenario import ScenarioError
 
+    _check_solver(args.solver, "--solver")
     rows = ["| scenario | docked | time s | time lost to traffic s | pos err m | heading err deg | "
             "min clearance m | min distance per vessel m | re-plans | held s | solve median / p95 ms |",
             "|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -111,17 +137,20 @@ def cmd_table(args) -> int:
     for path in args.scenarios:
         sc = _load(path)
         try:
-            run = sim.run(sc, args.solver)
+            run = simulate(sc, solver=args.solver, realtime=args.realtime)
             m = compute_metrics(run)
             lost = None
             if sc.traffic or sc.events:
-                free_run = sim.run(replace(sc, traffic=(), events=()), args.solver)
+                free_run = simulate(replace(sc, traffic=(), events=()), solver=args.solver,
+                                    realtime=args.realtime)
                 free = compute_metrics(free_run)
                 paired.append((sc.name, run, free_run))
                 if m["docked"] and free["docked"]:
                     lost = m["time_to_dock_s"] - free["time_to_dock_s"]
         except PlanningError as exc:
             raise CliError(f"{path}: {exc}") from None
+        except ScenarioError as exc:
+            raise CliError(str(exc)) from None
         failed += not m["docked"] or m["collision"]
         per = ", ".join(f"{d:.2f}" for d in m["min_clearance_per_vessel_m"]) or "—"
         rows.append(
@@ -143,13 +172,15 @@ def solve_time_table(paired) -> list[str]:
     (name, run with traffic, run without)."""
     import numpy as np
 
+    from .solvers import Status
+
     def stats(runs, what):
         x = np.concatenate([np.asarray(getattr(r, what), float) for r in runs])
         return len(x), np.median(x), np.percentile(x, 95)
 
     def capped(runs):
         status = [st for r in runs for st in r.solver_status]
-        return sum(st == "max_duration" for st in status) / max(len(status), 1)
+        return sum(Status(st).capped for st in status) / max(len(status), 1)
 
     out = ["| scenario | steps with / without | solve ms with traffic, median / p95 | without | "
            "ratio median / p95 | iterations with, median / p95 | without | "
@@ -185,13 +216,20 @@ def cmd_plan(args) -> int:
     return 0
 
 
+REALTIME_HELP = ("cap each PANOC solve at the real-time budget (wall clock): the run then depends on "
+                 "the machine's load; off by default, so runs are reproducible")
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from .solvers import SOLVER_NAMES
+
     ap = argparse.ArgumentParser(prog="autoberth", description="Dock a boat by itself.")
     sub = ap.add_subparsers(dest="command", required=True)
     d = sub.add_parser("dock", help="dock one scenario in closed loop and write its outputs")
     d.add_argument("scenario", help="scenario TOML file")
     d.add_argument("--out", default="out", help="output folder (default: out)")
-    d.add_argument("--solver", default="panoc", help="panoc (default), panoc-casadi, ipopt-ss, ipopt-ms, fatrop")
+    d.add_argument("--solver", default="panoc", help=f"one of {', '.join(SOLVER_NAMES)} (default panoc)")
+    d.add_argument("--realtime", action="store_true", help=REALTIME_HELP)
     d.add_argument("--animate", action="store_true", help="also write run.gif")
     d.set_defaults(func=cmd_dock)
     b = sub.add_parser("bench", help="paired solver benchmark on the same problems")
@@ -206,7 +244,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.set_defaults(func=cmd_bench)
     tb = sub.add_parser("table", help="dock several scenarios and print one markdown table")
     tb.add_argument("scenarios", nargs="+")
-    tb.add_argument("--solver", default="panoc")
+    tb.add_argument("--solver", default="panoc", help=f"one of {', '.join(SOLVER_NAMES)} (default panoc)")
+    tb.add_argument("--realtime", action="store_true", help=REALTIME_HELP)
     tb.set_defaults(func=cmd_table)
     p = sub.add_parser("plan", help="print the planned path of a scenario")
     p.add_argument("scenario")
@@ -215,7 +254,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

@@ -1,4 +1,4 @@
-"""Polygons, padding, half-spaces, the hull rectangle and clearance (see formulation.md).
+"""Polygons, padding, half-spaces, the hull rectangle and clearance (see docs/formulation.md).
 
 Vertices are ``(m, 2)`` float arrays in the map frame (x east, y north, metres); poses are
 ``(x, y, psi)`` with psi in radians, counter-clockwise from +x. Polygon indices in messages are
@@ -28,6 +28,8 @@ __all__ = [
     "pad_convex",
     "halfspaces",
     "ellipse_polygon",
+    "traffic_ellipse",
+    "vessel_box",
     "inflate_ellipse_axes",
     "penetration_depth",
     "signed_distance",
@@ -402,6 +404,20 @@ def ellipse_polygon(center, semi_axes, heading: float, n: int = 72) -> ShapelyPo
     c, s = math.cos(heading), math.sin(heading)
     rot = np.array([[c, -s], [s, c]])
     return ShapelyPolygon(local @ rot.T + centre)
+
+
+def traffic_ellipse(vessel, t: float, n: int = 72) -> ShapelyPolygon:
+    """The true (uninflated) ellipse of a traffic vessel (``scenario.Traffic``) at time ``t``."""
+    return ellipse_polygon(vessel.center_at(t), vessel.semi_axes, vessel.heading, n=n)
+
+
+def vessel_box(vessel) -> np.ndarray:
+    """(4, 2) the rectangle around a vessel's true ellipse, counter-clockwise: a convex
+    obstacle with four vertices, for planning around a stopped vessel."""
+    a, b = vessel.semi_axes
+    c, s = math.cos(vessel.heading), math.sin(vessel.heading)
+    local = np.array([[a, b], [-a, b], [-a, -b], [a, -b]])
+    return local @ np.array([[c, s], [-s, c]]) + np.asarray(vessel.center, float)
 
 
 def _semi_axes(semi_axes) -> tuple[float, float]:

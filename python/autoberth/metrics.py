@@ -6,6 +6,7 @@ infinity (a quantity that does not exist for a run is ``None``).
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Iterator
 
 import numpy as np
@@ -156,9 +157,10 @@ def compute_metrics(run: RunResult, clearances: tuple[np.ndarray, np.ndarray] | 
     Returns
     -------
     dict
-        The contract keys first (docs/scenario-format.md), then ``reason``, ``fallbacks``,
-        ``planned_path_length_m``, ``min_clearance_per_vessel_m``, ``max_abs_nu`` and
-        ``max_abs_accel``.
+        The contract keys first (docs/scenario-format.md), then ``solver_iterations``,
+        ``reason``, ``fallbacks``, ``planned_path_length_m``, ``min_clearance_per_vessel_m``,
+        ``max_abs_nu``, ``max_abs_accel``, ``replans``, ``time_in_mode_s`` (seconds in each
+        supervisor mode), ``time_held_s`` and ``events``.
     """
     sc = run.scenario
     t = np.asarray(run.t, dtype=float)
@@ -198,6 +200,8 @@ def compute_metrics(run: RunResult, clearances: tuple[np.ndarray, np.ndarray] | 
         ),
         "max_abs_accel": _max_abs_accel(t, nu),
         "replans": int(getattr(run, "replans", 0)),
+        "time_in_mode_s": {str(mode): _num(n * run.dt)
+                           for mode, n in Counter(getattr(run, "modes", [])).items()},
         "time_held_s": _num(getattr(run, "time_held_s", 0.0)),
         "events": [{"t": _num(e["t"]), "event": str(e["event"]), "detail": str(e["detail"])}
                    for e in getattr(run, "events", [])],

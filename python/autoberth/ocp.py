@@ -1,4 +1,4 @@
-"""The one optimal control problem (formulation.md), in CasADi, and its parameter layout.
+"""The one optimal control problem (docs/formulation.md), in CasADi, and its parameter layout.
 
 Everything that solves the docking problem — the generated PANOC solver, IPOPT in single and
 multiple shooting, fatrop — builds its cost from the functions in this module, so a comparison
@@ -41,9 +41,82 @@ WEIGHT_NAMES = (
 )
 
 HALFSPACES_PER_OBSTACLE = 4  # triangles repeat one edge
-STATIC_SLOT = 3 * HALFSPACES_PER_OBSTACLE + 2  # (a_x, a_y, b) x 4, scale, on
-BOUNDARY_ROW = 4  # a_x, a_y, b, on
-MOVING_SLOT = 8  # c_x, c_y, v_x, v_y, semi-axis a, semi-axis b, rotation, on
+
+
+@dataclass(frozen=True)
+class SlotEncoding:
+    """The fields of one row of a parameter block, in order: the one definition of their offsets.
+
+    ``encode`` builds a row from named fields, ``empty`` the rows of switched-off slots (which
+    hold ``off`` values where a field must stay harmless, e.g. unit ellipse axes, because the
+    CasADi expression divides by them even when the slot is off). codegen emits every offset
+    into the Rust layout file, so native.rs reads the same fields by name.
+    """
+
+    name: str
+    fields: tuple[tuple[str, int], ...]  # (field, width)
+    off: tuple[tuple[str, tuple[float, ...]], ...] = ()  # field values of a switched-off row
+
+    @property
+    def width(self) -> int:
+        return sum(w for _, w in self.fields)
+
+    def offset(self, field: str) -> int:
+        start = 0
+        for name, width in self.fields:
+            if name == field:
+                return start
+            start += width
+        raise KeyError(f"{self.name} has no field {field!r}; fields: {', '.join(self.names)}")
+
+    def __getitem__(self, field: str) -> slice:
+        """The columns of ``field``: ``rows[:, MOVING["semi_axes"]]``."""
+        start = self.offset(field)
+        return slice(start, start + dict(self.fields)[field])
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(name for name, _ in self.fields)
+
+    def encode(self, **values) -> np.ndarray:
+        """One row from every field by name (``on`` defaults to 1)."""
+        if "on" in self.names:
+            values.setdefault("on", 1.0)
+        unknown = set(values) - set(self.names)
+        missing = [n for n in self.names if n not in values]
+        if unknown or missing:
+            raise ValueError(f"{self.name} row: missing {missing}, unknown {sorted(unknown)}")
+        row = np.empty(self.width)
+        for name, width in self.fields:
+            v = np.asarray(values[name], dtype=float).ravel()
+            if v.size != width:
+                raise ValueError(f"{self.name} row: {name} needs {width} numbers, got {v.size}")
+            row[self[name]] = v
+        return row
+
+    def empty(self, n: int) -> np.ndarray:
+        """(n, width) rows of switched-off slots."""
+        rows = np.zeros((n, self.width))
+        for name, value in self.off:
+            rows[:, self[name]] = value
+        return rows
+
+
+#: one half-space a.q <= b of a polygon (inside a static slot)
+HALFSPACE = SlotEncoding("halfspace", (("normal", 2), ("offset", 1)))
+#: a boundary row: the boat's reference points must satisfy normal . q <= offset
+BOUNDARY = SlotEncoding("boundary", (("normal", 2), ("offset", 1), ("on", 1)))
+#: a static obstacle: HALFSPACES_PER_OBSTACLE half-spaces, the size normalisation, on
+STATIC = SlotEncoding("static", (("halfspaces", HALFSPACE.width * HALFSPACES_PER_OBSTACLE),
+                                 ("scale", 1), ("on", 1)))
+#: a moving obstacle: centre now, velocity, inflated semi-axes, rotation (rad), on
+MOVING = SlotEncoding("moving", (("center", 2), ("velocity", 2), ("semi_axes", 2), ("rotation", 1),
+                                 ("on", 1)), off=(("semi_axes", (1.0, 1.0)),))
+ENCODINGS = (HALFSPACE, BOUNDARY, STATIC, MOVING)
+
+STATIC_SLOT = STATIC.width
+BOUNDARY_ROW = BOUNDARY.width
+MOVING_SLOT = MOVING.width
 
 
 @dataclass(frozen=True)
@@ -96,9 +169,9 @@ class ParamLayout:
             ("nu_max", NU),
             ("weights", len(WEIGHT_NAMES)),
             ("ref_offset", 1),  # m, L/3: distance of the bow and stern points from the centre
-            ("boundary", BOUNDARY_ROW * sizes.n_boundary),
-            ("static", STATIC_SLOT * sizes.n_static),
-            ("moving", MOVING_SLOT * sizes.n_moving),
+            ("boundary", BOUNDARY.width * sizes.n_boundary),
+            ("static", STATIC.width * sizes.n_static),
+            ("moving", MOVING.width * sizes.n_moving),
             ("path", 2 * sizes.n_path),
         ]
         self.slices: dict[str, slice] = {}
@@ -166,8 +239,13 @@ class ParamLayout:
 
     def _shapes(self) -> dict[str, tuple[int, int]]:
         s = self.sizes
-        return {"boundary": (s.n_boundary, BOUNDARY_ROW), "static": (s.n_static, STATIC_SLOT),
-                "moving": (s.n_moving, MOVING_SLOT), "path": (s.n_path, 2)}
+        return {"boundary": (s.n_boundary, BOUNDARY.width), "static": (s.n_static, STATIC.width),
+                "moving": (s.n_moving, MOVING.width), "path": (s.n_path, 2)}
+
+    def empty(self, block: str) -> np.ndarray:
+        """The rows of a slot block ("boundary", "static" or "moving") with every slot off."""
+        enc = {"boundary": BOUNDARY, "static": STATIC, "moving": MOVING}[block]
+        return enc.empty(self._shapes()[block][0])
 
     def check(self, p, who: str = "parameter vector") -> np.ndarray:
         """p as a float vector of this layout, all finite, else ValueError naming the blocks."""
@@ -189,9 +267,7 @@ class ParamLayout:
         p = np.asarray(p, dtype=float)
         if p.shape != (self.size,):
             raise ValueError(f"parameter vector needs shape ({self.size},), got {p.shape}")
-        s = self.sizes
-        shapes = {"boundary": (s.n_boundary, BOUNDARY_ROW), "static": (s.n_static, STATIC_SLOT),
-                  "moving": (s.n_moving, MOVING_SLOT), "path": (s.n_path, 2)}
+        shapes = self._shapes()
         out = {}
         for name, sl in self.slices.items():
             block = p[sl]
@@ -229,7 +305,7 @@ def _require_sizes(sizes, who: str) -> None:
 # ----------------------------------------------------------------------------------------------
 
 def rotation(psi):
-    """R(psi) of formulation.md, for CasADi or numpy scalars."""
+    """R(psi) of docs/formulation.md, for CasADi or numpy scalars."""
     c, s = cs.cos(psi), cs.sin(psi)
     return cs.vertcat(cs.horzcat(c, -s, 0), cs.horzcat(s, c, 0), cs.horzcat(0, 0, 1))
 
@@ -294,31 +370,37 @@ class Formulation:
         """Static, boundary and moving-obstacle penalties at the reference points (SX)."""
         lay, s = self.layout, self.sizes
         w = self._weights(p)
-        bnd = cs.reshape(p[lay["boundary"]], BOUNDARY_ROW, s.n_boundary).T
-        sta = cs.reshape(p[lay["static"]], STATIC_SLOT, s.n_static).T
-        mov = cs.reshape(p[lay["moving"]], MOVING_SLOT, s.n_moving).T
+        bnd = cs.reshape(p[lay["boundary"]], BOUNDARY.width, s.n_boundary).T
+        sta = cs.reshape(p[lay["static"]], STATIC.width, s.n_static).T
+        mov = cs.reshape(p[lay["moving"]], MOVING.width, s.n_moving).T
+        b_n, b_b, b_on = BOUNDARY.offset("normal"), BOUNDARY.offset("offset"), BOUNDARY.offset("on")
+        s_h, s_scale, s_on = STATIC.offset("halfspaces"), STATIC.offset("scale"), STATIC.offset("on")
+        h_n, h_b, h_w = HALFSPACE.offset("normal"), HALFSPACE.offset("offset"), HALFSPACE.width
+        m_c, m_v, m_ax = MOVING.offset("center"), MOVING.offset("velocity"), MOVING.offset("semi_axes")
+        m_rot, m_on = MOVING.offset("rotation"), MOVING.offset("on")
         j_o = 0
         j_b = 0
         j_d = 0
         for q in points:
             for m in range(s.n_boundary):
-                h = bnd[m, 2] - bnd[m, 0] * q[0] - bnd[m, 1] * q[1]
-                j_b += bnd[m, 3] * _pos(-h) ** 2
+                h = bnd[m, b_b] - bnd[m, b_n] * q[0] - bnd[m, b_n + 1] * q[1]
+                j_b += bnd[m, b_on] * _pos(-h) ** 2
             for n in range(s.n_static):
-                prod = sta[n, 3 * HALFSPACES_PER_OBSTACLE]  # the size normalisation
+                prod = sta[n, s_scale]  # the size normalisation
                 for m in range(HALFSPACES_PER_OBSTACLE):
-                    a_x, a_y, b = sta[n, 3 * m], sta[n, 3 * m + 1], sta[n, 3 * m + 2]
+                    o = s_h + h_w * m
+                    a_x, a_y, b = sta[n, o + h_n], sta[n, o + h_n + 1], sta[n, o + h_b]
                     prod = prod * _pos(b - a_x * q[0] - a_y * q[1]) ** 2
-                j_o += sta[n, STATIC_SLOT - 1] * prod
+                j_o += sta[n, s_on] * prod
             for n in range(s.n_moving):
-                cx = mov[n, 0] + t * mov[n, 2]
-                cy = mov[n, 1] + t * mov[n, 3]
-                a, b, th = mov[n, 4], mov[n, 5], mov[n, 6]
+                cx = mov[n, m_c] + t * mov[n, m_v]
+                cy = mov[n, m_c + 1] + t * mov[n, m_v + 1]
+                a, b, th = mov[n, m_ax], mov[n, m_ax + 1], mov[n, m_rot]
                 dx, dy = q[0] - cx, q[1] - cy
                 c, sn = cs.cos(th), cs.sin(th)
                 along = c * dx + sn * dy
                 across = -sn * dx + c * dy
-                j_d += mov[n, 7] * _pos(1 - (along / a) ** 2 - (across / b) ** 2) ** 2
+                j_d += mov[n, m_on] * _pos(1 - (along / a) ** 2 - (across / b) ** 2) ** 2
         return w["obstacle"] * j_o + w["boundary"] * j_b + w["moving"] * j_d
 
     def cross_track(self, q, p):
@@ -396,7 +478,13 @@ class Formulation:
         if not (np.all(np.isfinite(lo1)) and np.all(np.isfinite(hi1)) and np.all(lo1 < hi1)):
             raise ValueError(f"scale: nu_max must exceed nu_min in every component, got nu_min "
                              f"{lo1.tolist()}, nu_max {hi1.tolist()}")
-        u = check_plan(u, self.sizes.horizon, "scale")
+        return self.scale_checked(check_plan(u, self.sizes.horizon, "scale"), p)
+
+    def scale_checked(self, u: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """``scale`` for a caller that has already checked u ((N, 3), finite) and p (the
+        layout, finite, nu_min < nu_max): no second validation on the solver's hot path."""
+        lay = self.layout
+        lo1, hi1 = p[lay["nu_min"]], p[lay["nu_max"]]
         lo = np.tile(lo1, self.sizes.horizon)
         span = np.tile(hi1 - lo1, self.sizes.horizon)
         return np.clip((u.ravel() - lo) / span, 0.0, 1.0)

@@ -1,6 +1,6 @@
 """Padded map -> extremitypathfinder -> path, and the arc-length bookkeeping along it.
 
-The hull is covered by three circles of radius R (formulation.md, "Safety geometry"); obstacles
+The hull is covered by three circles of radius R (docs/formulation.md, "Safety geometry"); obstacles
 are padded outward and the boundary inward by ``R + safety_margin``, so the path is a path for a
 point. Padded obstacles often overlap each other or the padded boundary, and extremitypathfinder
 2.7.2 does not accept overlapping polygons, so the free water is built with shapely (padded
@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import shapely
 import shapely.ops
+import shapely.validation
 from extremitypathfinder import PolygonEnvironment
 from shapely.geometry import LineString, MultiPolygon, Point, Polygon
 from shapely.geometry.polygon import orient
@@ -139,8 +140,15 @@ class PaddedMap:
             boundary = np.asarray(comp.exterior.coords, dtype=float)[:-1] @ _R_LIB.T
             holes = [np.asarray(r.coords, dtype=float)[:-1] @ _R_LIB.T for r in comp.interiors]
             env = PolygonEnvironment()
+            # The free water is validated here with shapely, not by the library: extremitypathfinder
+            # 2.7.2's self-intersection test does not treat the last and the first edge of a ring
+            # as neighbours, and rounding at their shared vertex can report a valid ring as
+            # self-intersecting.
+            if not comp.is_valid:
+                raise PlanningError("cannot prepare the free water for the path planner: "
+                                    f"{shapely.validation.explain_validity(comp)}")
             try:
-                env.store(boundary, holes, validate=True)
+                env.store(boundary, holes, validate=False)
             except (ValueError, TypeError, np.linalg.LinAlgError) as exc:
                 raise PlanningError(
                     f"cannot prepare the free water for the path planner: {exc}"
@@ -163,13 +171,14 @@ def padded_map(harbor: Harbor, vessel: Vessel, padding: float | None = None) -> 
     Raises
     ------
     PlanningError
-        A shape is not convex, or the boundary is too small to shrink by the padding.
+        The boundary is too small to shrink by the padding.
+    TypeError
+        ``harbor`` or ``vessel`` is not one (both validate themselves when built).
     """
-    _check_harbor(harbor)
+    if not isinstance(harbor, Harbor) or not isinstance(vessel, Vessel):
+        raise TypeError(f"padded_map needs a Harbor and a Vessel, got {type(harbor).__name__} and "
+                        f"{type(vessel).__name__}")
     if padding is None:
-        for what, value in (("vessel.length", vessel.length), ("vessel.beam", vessel.beam)):
-            if not (_is_number(value) and float(value) > 0):
-                raise PlanningError(f"{what} must be a finite number > 0, got {value!r}")
         padding = geometry.hull_radius(vessel.length, vessel.beam) + harbor.safety_margin
     if not _is_number(padding):
         raise PlanningError(f"padding must be a finite number >= 0, got {padding!r}")
@@ -214,31 +223,6 @@ def padded_map(harbor: Harbor, vessel: Vessel, padding: float | None = None) -> 
 def _is_number(x) -> bool:
     return (not isinstance(x, (bool, np.bool_)) and isinstance(x, (int, float, np.integer, np.floating))
             and math.isfinite(float(x)))
-
-
-def _check_harbor(harbor: Harbor) -> None:
-    """Validate a Harbor built in code (load_scenario has already checked a file's harbor).
-
-    Raises PlanningError naming the field and the offending value.
-    """
-    for name in ("boundary", "obstacles", "safety_margin"):
-        if not hasattr(harbor, name):
-            raise PlanningError(f"expected a Harbor, got {type(harbor).__name__} (no {name!r})")
-    problem = geometry.check_simple_polygon(harbor.boundary)
-    if problem is not None:
-        raise PlanningError(f"harbor.boundary: {problem}")
-    try:
-        obstacles = list(harbor.obstacles)
-    except TypeError:
-        raise PlanningError(f"harbor.obstacles must be a list of polygons, got "
-                            f"{type(harbor.obstacles).__name__}") from None
-    for i, obstacle in enumerate(obstacles):
-        problem = geometry.check_simple_polygon(obstacle)
-        if problem is not None:
-            raise PlanningError(f"harbor.obstacles[{i}]: {problem}")
-    margin = harbor.safety_margin
-    if not (_is_number(margin) and 0 <= float(margin) <= geometry.MAX_COORD):
-        raise PlanningError(f"harbor.safety_margin must be a finite number >= 0, got {margin!r}")
 
 
 def _clean_polygon(poly: Polygon) -> Polygon | None:

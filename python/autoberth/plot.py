@@ -18,13 +18,13 @@ from matplotlib.patches import Polygon as PolygonPatch
 from . import geometry
 from .metrics import clearance_series, compute_metrics, traffic_ellipse
 from .scenario import Scenario
+from .solvers.base import Status
 from .sim import RunResult
 
 __all__ = ["animate_run", "plot_map", "plot_run"]
 
 HULL_EVERY_S = 5.0  # s between hull outlines drawn along the track
 TRAFFIC_SNAPSHOTS = 5  # ellipses drawn per traffic vessel in the static figure
-OK_STATUS = {"converged", "solved", "success", "ok"}  # solver statuses not flagged as failures
 
 _WATER = "#eef5fb"
 _LAND = "#9a9a9a"
@@ -223,7 +223,7 @@ def plot_run(run: RunResult, metrics: dict | None = None, clearances=None) -> Fi
         ts = t[: solve_ms.size] if len(t) >= solve_ms.size else np.arange(solve_ms.size) * run.dt
         ax_ms.plot(ts, solve_ms, color="k", lw=0.8, label="solve time")
         status = list(run.solver_status)[: solve_ms.size]
-        bad = np.array([str(s).lower() not in OK_STATUS for s in status]
+        bad = np.array([s != Status.CONVERGED for s in status]
                        + [False] * (solve_ms.size - len(status)))
         if bad.any():
             ax_ms.plot(ts[bad], solve_ms[bad], "x", color="crimson", ms=5,

@@ -1,9 +1,11 @@
 """Scaling study: solve time against the horizon N and the number of static slots.
 
-One solver is generated and compiled per size into ``build/scaling/<tag>/`` (cached: the
-fingerprint of codegen skips unchanged sizes, cargo skips unchanged builds). Each size runs in
-its own process, because the generated C keeps its workspaces in global statics and two
-generated solvers cannot share one binary.
+One solver is generated and compiled per size into ``build/scaling/<tag>/``, which mirrors the
+repository (``rust/autoberth-solver`` beside ``build/solver``), so the wrapper crate builds there
+unchanged (cached: codegen's fingerprint skips unchanged sizes, cargo unchanged builds). Each
+size runs in its own process, with ``AUTOBERTH_SOLVER_EXTENSION`` naming its build, because the
+generated C keeps its workspaces in global statics and two generated solvers cannot share one
+binary.
 
     autoberth bench SCENARIO... --horizon 20 40 80 --static-slots 8 16 32
 """
@@ -19,59 +21,44 @@ from pathlib import Path
 
 import numpy as np
 
+from .codegen import ROOT, WRAPPER, generate
 from .ocp import Sizes
+from .solvers.panoc import EXTENSION_ENV
 
-ROOT = Path(__file__).resolve().parents[2]
-WRAPPER = ROOT / "rust" / "autoberth-solver"
+_WRAPPER_FILES = ("Cargo.toml", "Cargo.lock", "build.rs", "src/lib.rs", "src/native.rs")
 
 
 def _build(sizes: Sizes, base: Path, log) -> dict:
     """Generate and compile the extension for ``sizes``; return paths and timings."""
-    sys.path.insert(0, str(ROOT / "codegen"))
-    from generate import generate  # codegen/generate.py
-
-    d = base / sizes.tag()
+    tree = base / sizes.tag()  # a mirror of the repository's layout for this size
     t0 = time.perf_counter()
-    crate = generate(sizes, d)
+    crate = generate(sizes, tree / "build" / "solver")
     t_gen = time.perf_counter() - t0
-    wrapper = d / "wrapper"
-    (wrapper / "src").mkdir(parents=True, exist_ok=True)
-    for f in ("build.rs", "Cargo.lock", "src/lib.rs", "src/native.rs"):
-        src, dst = WRAPPER / f, wrapper / f
+    wrapper = tree / WRAPPER.relative_to(ROOT)
+    for name in _WRAPPER_FILES:
+        src, dst = WRAPPER / name, wrapper / name
         if not dst.exists() or dst.read_bytes() != src.read_bytes():
+            dst.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(src, dst)
-    toml = (WRAPPER / "Cargo.toml").read_text().replace("../../build/solver/", "../")
-    if not (wrapper / "Cargo.toml").exists() or (wrapper / "Cargo.toml").read_text() != toml:
-        (wrapper / "Cargo.toml").write_text(toml)
-    env = dict(os.environ, AUTOBERTH_SOLVER_DIR=str(d), PYO3_PYTHON=sys.executable,
-               CARGO_TARGET_DIR=str(base / "target"))
+    env = dict(os.environ, PYO3_PYTHON=sys.executable, CARGO_TARGET_DIR=str(base / "target"))
     log(f"compiling {sizes.tag()} ...")
     t0 = time.perf_counter()
-    r = subprocess.run(["cargo", "build", "--release", "--offline", "--features", "pyo3/extension-module",
-                        "--manifest-path", str(wrapper / "Cargo.toml")],
+    r = subprocess.run(["cargo", "build", "--release", "--offline", "--locked", "--features",
+                        "pyo3/extension-module", "--manifest-path", str(wrapper / "Cargo.toml")],
                        env=env, capture_output=True, text=True)
     if r.returncode != 0:
         raise RuntimeError(f"building {sizes.tag()} failed:\n{r.stderr[-2000:]}")
     t_build = time.perf_counter() - t0
-    so = d / "_solver.abi3.so"
+    so = tree / "_solver.abi3.so"
     shutil.copyfile(base / "target" / "release" / "lib_solver.so", so)
     info = json.loads((crate / "codegen.json").read_text())
     return {"so": str(so), "codegen_s": round(t_gen, 2), "compile_s": round(t_build, 2),
             "generated_c_bytes": info["generated_c_bytes"]}
 
 
-def _worker(so: str, sizes: Sizes, scenarios: list[str]) -> dict:
-    """Run inside a fresh process: load the per-size extension and dock each scenario."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("autoberth._solver", so)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    sys.modules["autoberth._solver"] = mod
-    import autoberth
-
-    autoberth._solver = mod
-    from . import sim
+def _worker(sizes: Sizes, scenarios: list[str]) -> dict:
+    """Run inside a process whose AUTOBERTH_SOLVER_EXTENSION names the per-size build."""
+    from .api import simulate
     from .metrics import compute_metrics
     from .mpc import MpcConfig
     from .scenario import load_scenario
@@ -82,14 +69,14 @@ def _worker(so: str, sizes: Sizes, scenarios: list[str]) -> dict:
         sc = load_scenario(path)
         solver = PanocSolver(sizes)
         rec = []
-        run = sim.run(sc, config=MpcConfig(sizes=sizes), solver=solver,
-                      on_step=lambda k, e, res: rec.append((res.outcome.iterations, res.params, res.warm)))
+        run = simulate(sc, config=MpcConfig(sizes=sizes), solver=solver,
+                       on_step=lambda k, e, res: rec.append((res.outcome.iterations, res.params, res.warm)))
         m = compute_metrics(run)
         docked.append(bool(m["docked"]))
         ms += list(run.solve_ms)
         its += [r[0] for r in rec]
         for _, p, warm in rec[:: max(len(rec) // 20, 1)]:
-            c, g = solver._solver.time_evaluations(np.ascontiguousarray(solver.form.scale(warm, p)), p, 200)
+            c, g = solver.time_evaluations(warm, p, 200)
             eval_us.append(c)
             grad_us.append(g)
     return {"median_ms": float(np.median(ms)), "p95_ms": float(np.percentile(ms, 95)),
@@ -115,9 +102,9 @@ def run_scaling(scenarios: list[str], horizons, slots, out: Path, log=print) -> 
         sizes = Sizes(horizon=n, n_static=s)
         b = _build(sizes, base, log)
         log(f"running {sizes.tag()} on {len(scenarios)} scenario(s) ...")
-        r = subprocess.run([sys.executable, "-m", "autoberth.scaling", "--worker", b["so"], str(n), str(s),
+        r = subprocess.run([sys.executable, "-m", "autoberth.scaling", "--worker", str(n), str(s),
                             *scenarios], capture_output=True, text=True,
-                           env=dict(os.environ, OPENBLAS_NUM_THREADS="1"))
+                           env=dict(os.environ, **{EXTENSION_ENV: b["so"]}))
         if r.returncode != 0:
             raise RuntimeError(f"scaling run {sizes.tag()} failed:\n{r.stderr[-2000:]}")
         res = json.loads(r.stdout.strip().splitlines()[-1])
@@ -151,8 +138,8 @@ def run_scaling(scenarios: list[str], horizons, slots, out: Path, log=print) -> 
 
 
 if __name__ == "__main__":
-    if len(sys.argv) > 4 and sys.argv[1] == "--worker":
-        so, n, s = sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
-        print(json.dumps(_worker(so, Sizes(horizon=n, n_static=s), sys.argv[5:])))
+    if len(sys.argv) > 3 and sys.argv[1] == "--worker":
+        n, s = int(sys.argv[2]), int(sys.argv[3])
+        print(json.dumps(_worker(Sizes(horizon=n, n_static=s), sys.argv[4:])))
     else:
         raise SystemExit("usage: autoberth bench SCENARIO... --horizon N... --static-slots S...")

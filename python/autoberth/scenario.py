@@ -30,6 +30,18 @@ class ScenarioError(ValueError):
     """A scenario file is unusable. The message names the file, the key and the problem."""
 
 
+class FieldError(ValueError):
+    """A scenario value that fails validation, with the file key it belongs to.
+
+    Raised by the dataclasses' own validation (so ``dataclasses.replace`` is checked too); the
+    loader turns it into one ``ScenarioError`` line ``"<file>: <key>: <problem>"``.
+    """
+
+    def __init__(self, key: str, problem: str, text: str | None = None):
+        super().__init__(text or f"{key}: {problem}")
+        self.key, self.problem = key, problem
+
+
 def _metres(x: float) -> str:
     """Two decimals for harbor-sized distances, three significant digits for absurd ones."""
     return f"{x:.2f}" if abs(x) < 1e6 else f"{x:.3g}"
@@ -84,10 +96,43 @@ class Vessel:
 
 @dataclass(frozen=True)
 class Harbor:
+    """Navigable water and what is in it; validates itself (simple polygons, finite numbers,
+    a margin >= 0). The file loader adds this release's limits (convex, 3 or 4 vertices)."""
+
     boundary: Polygon  # counter-clockwise, navigable water
     obstacles: tuple[Polygon, ...]  # each counter-clockwise
     safety_margin: float = 0.5  # m beyond the hull
     obstacle_names: tuple[str | None, ...] = ()  # optional names, same length as obstacles
+
+    def __post_init__(self) -> None:
+        problem = geometry.check_simple_polygon(self.boundary)
+        if problem is not None:
+            raise FieldError("harbor.boundary", problem)
+        try:
+            obstacles = tuple(self.obstacles)
+        except TypeError:
+            raise FieldError("harbor.obstacles", f"must be a list of polygons, got "
+                                                 f"{type(self.obstacles).__name__}") from None
+        for i, obstacle in enumerate(obstacles):
+            problem = geometry.check_simple_polygon(obstacle)
+            if problem is not None:
+                raise FieldError(f"harbor.obstacles[{i}]", problem)
+        m = self.safety_margin
+        if isinstance(m, bool) or not isinstance(m, (int, float, np.integer, np.floating)) \
+                or not (math.isfinite(m) and 0 <= m <= MAX_MAGNITUDE):
+            raise FieldError("harbor.safety_margin", f"must be a finite number >= 0, got {m!r}",
+                             f"harbor.safety_margin must be a finite number >= 0, got {m!r}")
+        if self.obstacle_names and len(self.obstacle_names) != len(obstacles):
+            raise FieldError("harbor.obstacles", f"{len(self.obstacle_names)} names for "
+                                                 f"{len(obstacles)} obstacles")
+        object.__setattr__(self, "obstacles", obstacles)
+
+    def obstacle_label(self, i: int) -> str:
+        """"obstacle 3" or "obstacle 3 ('fuel-dock')"."""
+        what = f"obstacle {i}"
+        if self.obstacle_names and self.obstacle_names[i] is not None:
+            what += f" ({self.obstacle_names[i]!r})"
+        return what
 
 
 @dataclass(frozen=True)
@@ -146,11 +191,47 @@ class Event:
     velocity: tuple[float, float] | None = None
     heading: float | None = None  # rad
 
+    KINDS = ("add_obstacle", "remove_obstacle", "traffic")
+
+    def __post_init__(self) -> None:
+        if self.kind not in self.KINDS:
+            raise ValueError(f"Event.kind must be one of {', '.join(self.KINDS)}, got {self.kind!r}")
+        _require_finite("Event.at", self.at)
+        if self.at < 0:
+            raise ValueError(f"Event.at must be >= 0 s, got {self.at:g}")
+        if self.kind == "add_obstacle":
+            problem = geometry.check_simple_polygon(self.polygon) if self.polygon is not None else "missing"
+            if problem is not None:
+                raise ValueError(f"Event.polygon: {problem}")
+        if self.kind == "remove_obstacle" and not self.name:
+            raise ValueError("Event.name: remove_obstacle needs the name of an obstacle")
+        if self.kind == "traffic":
+            if self.velocity is None and self.heading is None:
+                raise ValueError("a vessel event needs velocity and/or heading")
+            if self.velocity is not None:
+                _require_finite("Event.velocity", self.velocity)
+                speed = float(np.hypot(*self.velocity))
+                if speed > MAX_SPEED:
+                    raise ValueError(f"speed {speed:.3g} m/s is beyond {MAX_SPEED:g} m/s")
+            if self.heading is not None:
+                _require_finite("Event.heading", self.heading)
+
 
 @dataclass(frozen=True)
 class Environment:
     current: tuple[float, float] = (0.0, 0.0)  # m/s, world frame
     wind: tuple[float, float] = (0.0, 0.0)  # speed m/s, direction FROM in rad (compass)
+
+    def __post_init__(self) -> None:
+        _require_finite("Environment.current", self.current)
+        _require_finite("Environment.wind", self.wind)
+        if self.wind[0] < 0:
+            raise FieldError("environment.wind", f"speed must be >= 0, got {self.wind[0]:g}")
+
+    @property
+    def calm(self) -> bool:
+        """No wind and no current."""
+        return self.wind[0] == 0 and not any(self.current)
 
 
 @dataclass(frozen=True)
@@ -165,6 +246,33 @@ class Scenario:
     description: str = ""
     source: str = "<memory>"
     events: tuple[Event, ...] = ()
+
+    def __post_init__(self) -> None:
+        """Everything a scenario must satisfy, however it was built (``replace`` included)."""
+        for key, value, cls in (("harbor", self.harbor, Harbor), ("goal", self.goal, Goal),
+                                ("vessel", self.vessel, Vessel)):
+            if not isinstance(value, cls):
+                raise FieldError(key, f"expected a {cls.__name__}, got {type(value).__name__}")
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise FieldError("name", "must not be empty")
+        try:
+            start = tuple(float(x) for x in self.start)
+        except (TypeError, ValueError):
+            raise FieldError("start.pose", f"must be 3 numbers, got {self.start!r}") from None
+        if len(start) != 3 or not all(math.isfinite(x) for x in start):
+            raise FieldError("start.pose", f"must be 3 finite numbers, got {self.start!r}")
+        object.__setattr__(self, "traffic", tuple(self.traffic))
+        object.__setattr__(self, "events", tuple(self.events))
+        for i, tr in enumerate(self.traffic):
+            if not isinstance(tr, Traffic):
+                raise FieldError(f"traffic[{i}]", f"expected a Traffic, got {type(tr).__name__}")
+        goal = self.goal.pose
+        if np.allclose(goal[:2], start[:2]) and abs(math.remainder(goal[2] - start[2], 2 * math.pi)) < 1e-9:
+            raise FieldError("goal.pose", f"equals start.pose [{goal[0]:g}, {goal[1]:g}, "
+                                          f"{math.degrees(goal[2]):g}]: nothing to dock")
+        for key, pose in (("start.pose", start), ("goal.pose", goal)):
+            _check_pose_clear(key, pose, self.vessel, self.harbor)
+        _check_traffic_clear(start, self.vessel, self.harbor.safety_margin, self.traffic)
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -238,9 +346,6 @@ def parse_scenario(doc: dict, source: str = "<memory>") -> Scenario:
     goal = c.build("goal", Goal, pose=goal_pose, position_tolerance=c.number(
         goal_doc, "position_tolerance", "goal.position_tolerance", default=0.25, positive=True),
         heading_tolerance=float(np.deg2rad(heading_tol)), time_limit=time_limit)
-    if np.allclose(goal.pose[:2], start[:2]) and abs(math.remainder(goal.pose[2] - start[2], 2 * math.pi)) < 1e-9:
-        c.fail("goal.pose", f"equals start.pose [{goal_pose[0]:g}, {goal_pose[1]:g}, "
-               f"{math.degrees(goal_pose[2]):g}]: nothing to dock")
 
     traffic = tuple(
         _parse_traffic(c, t, f"traffic[{i}]")
@@ -250,10 +355,8 @@ def parse_scenario(doc: dict, source: str = "<memory>") -> Scenario:
     env_doc = c.table(doc, "environment", "environment", default=None)
     environment = None if env_doc is None else _parse_environment(c, env_doc)
 
-    for key, pose in (("start.pose", start), ("goal.pose", goal.pose)):
-        _check_pose_clear(c, key, pose, vessel, harbor)
-
-    return Scenario(
+    return c.build(
+        "scenario", Scenario,
         name=name,
         harbor=harbor,
         start=start,
@@ -338,7 +441,8 @@ def _parse_harbor(c: _Checker, d: dict) -> Harbor:
     margin = c.number(d, "safety_margin", "harbor.safety_margin", default=0.5)
     if margin < 0:
         c.fail("harbor.safety_margin", f"must be >= 0, got {margin:g}")
-    return Harbor(
+    return c.build(
+        "harbor", Harbor,
         boundary=boundary,
         obstacles=tuple(obstacles),
         safety_margin=margin,
@@ -431,6 +535,8 @@ def _parse_events(c: "_Checker", items: list, harbor: Harbor, traffic: tuple) ->
                 c.fail(key, "a vessel event needs velocity and/or heading")
             vel = c.numbers(d, "velocity", f"{key}.velocity", 2) if "velocity" in d else None
             hd = c.number(d, "heading", f"{key}.heading") if "heading" in d else None
+            if vel is not None and math.hypot(*vel) > MAX_SPEED:
+                c.fail(f"{key}.velocity", f"speed {math.hypot(*vel):.3g} m/s is beyond {MAX_SPEED:g} m/s")
             events.append(Event(at=at, kind="traffic", vessel=idx, velocity=vel,
                                 heading=None if hd is None else float(np.deg2rad(hd))))
     return tuple(sorted(events, key=lambda e: e.at))
@@ -447,20 +553,30 @@ def _parse_environment(c: _Checker, d: dict) -> Environment:
     )
 
 
-def _check_pose_clear(c: _Checker, key: str, pose, vessel: Vessel, harbor: Harbor) -> None:
+def _check_pose_clear(key: str, pose, vessel: Vessel, harbor: Harbor) -> None:
+    """The real hull at ``pose`` inside the boundary and ``safety_margin`` from every obstacle."""
     hull = geometry.hull_polygon(pose, vessel.length, vessel.beam)
     inside = geometry.boundary_clearance(hull, harbor.boundary)
     if inside < 0:
-        c.fail(key, f"hull sticks {_metres(-inside)} m out of the harbor boundary")
-    gaps = geometry.obstacle_clearances(hull, harbor)
-    for i, gap in enumerate(gaps):
+        raise FieldError(key, f"hull sticks {_metres(-inside)} m out of the harbor boundary")
+    for i, gap in enumerate(geometry.obstacle_clearances(hull, harbor)):
         if gap < harbor.safety_margin:
-            what = f"obstacle {i}"
-            if harbor.obstacle_names and harbor.obstacle_names[i] is not None:
-                what += f" ({harbor.obstacle_names[i]!r})"
-            state = (f"overlaps {what} by {_metres(-gap)} m" if gap < 0
-                     else f"is {_metres(gap)} m from {what}")
-            c.fail(key, f"hull {state} (needs >= {harbor.safety_margin:.2f} m safety margin)")
+            _too_close(key, gap, harbor.obstacle_label(i), harbor.safety_margin)
+
+
+def _check_traffic_clear(start, vessel: Vessel, margin: float, traffic) -> None:
+    """Every traffic vessel's true ellipse ``margin`` from the hull at the start, at t = 0."""
+    hull = geometry.hull_polygon(start, vessel.length, vessel.beam)
+    for i, tr in enumerate(traffic):
+        gap = geometry.signed_distance(hull, geometry.traffic_ellipse(tr, 0.0))
+        if gap < margin:
+            what = f"traffic[{i}]" + (f" ({tr.name!r})" if tr.name else "")
+            _too_close("start.pose", gap, what, margin)
+
+
+def _too_close(key: str, gap: float, what: str, margin: float):
+    state = f"overlaps {what} by {_metres(-gap)} m" if gap < 0 else f"is {_metres(gap)} m from {what}"
+    raise FieldError(key, f"hull {state} (needs >= {margin:.2f} m safety margin)")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -492,11 +608,15 @@ class _Checker:
         self.source = source
 
     def build(self, key: str, cls, **kwargs):
-        """Construct a dataclass; its own validation error becomes one ScenarioError line."""
+        """Construct a dataclass; its own validation error becomes one ScenarioError line
+        (under the error's own key when it names one)."""
         try:
             return cls(**kwargs)
+        except FieldError as exc:
+            where, problem = exc.key, exc.problem
         except ValueError as exc:
-            self.fail(key, str(exc))
+            where, problem = key, str(exc)
+        self.fail(where, problem)  # outside the except: no chained traceback material
 
     def fail(self, key: str, problem: str):
         raise ScenarioError(_one_line(f"{self.source}: {key}: {problem}"))

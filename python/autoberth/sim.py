@@ -1,11 +1,14 @@
-"""The closed loop: world (traffic) + plant + controller -> a run."""
+"""The closed loop: world (traffic, events) + plant + controller -> a run."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from . import geometry
 from .scenario import Scenario
+
+__all__ = ["RunResult", "docked", "run"]
 
 
 @dataclass
@@ -24,7 +27,7 @@ class RunResult:
     eta: np.ndarray  # (K, 3) x, y, psi (rad)
     nu: np.ndarray  # (K, 3) u, v, r applied over the next step
     solve_ms: np.ndarray  # (K-1,) solve time of each MPC step
-    solver_status: list[str]  # (K-1,) status per step ("converged", "max_iterations", ...)
+    solver_status: list[str]  # (K-1,) a solvers.Status per step
     solver_failures: int
     fallbacks: dict[str, int]  # e.g. {"shifted_plan": 0, "controlled_stop": 0}
     docked: bool
@@ -41,13 +44,12 @@ class RunResult:
     replans: int = 0
     time_held_s: float = 0.0
     solver_iterations: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # (K-1,)
+    modes: list[str] = field(default_factory=list)  # (K-1,) the supervisor's mode per step
 
     def traffic_at(self, k: int) -> tuple:
         """Traffic snapshots (``center`` = position at row k's time)."""
         if self.traffic_log:
             return self.traffic_log[k]
-        from dataclasses import replace
-
         t = float(self.t[k])
         return tuple(replace(v, center=tuple(map(float, v.center_at(t)))) for v in self.scenario.traffic)
 
@@ -64,57 +66,44 @@ def docked(scenario: Scenario, eta, nu, speed: float, yaw_rate: float) -> bool:
             and float(np.hypot(nu[0], nu[1])) <= speed and abs(nu[2]) <= yaw_rate)
 
 
-def run(scenario: Scenario, solver_name: str = "panoc", config=None, *, solver=None,
-        record_predictions: bool = False, progress=None, on_step=None) -> RunResult:
-    """Dock ``scenario`` in closed loop and return the run.
+def run(scenario: Scenario, controller, plant, world, *, record_predictions: bool = False,
+        progress=None, on_step=None) -> RunResult:
+    """Dock ``scenario`` in closed loop with the given parts and return the run.
 
     Parameters
     ----------
-    solver_name : a name from ``autoberth.solvers.SOLVER_NAMES`` (ignored when ``solver`` given).
-    config : ``autoberth.mpc.MpcConfig``.
+    controller : ``autoberth.mpc.Controller`` (its config gives dt and the docked thresholds).
+    plant : a ``autoberth.plants.Plant`` with the controller's dt.
+    world : ``autoberth.world.World`` (the true traffic and harbor).
     progress : optional callable(t, time_limit) for progress bars.
     on_step : optional callable(k, eta, StepResult), e.g. the benchmark's paired solves.
     """
-    from . import geometry
-    from .metrics import traffic_ellipse
-    from .mpc import Controller, MpcConfig
-    from .plants import KinematicPlant
-    from .solvers import make_solver
-
-    from .world import World
-
-    config = config or MpcConfig()
-    sizes = config.sizes
-    if solver is None:
-        solver = make_solver(solver_name, sizes)
-    ctrl = Controller(scenario, solver, config)
-    plant = KinematicPlant(sizes.dt)
-    world = World(scenario)
+    config = controller.config
+    dt = config.sizes.dt
+    if plant.dt != dt:
+        raise ValueError(f"the plant steps {plant.dt} s, the controller {dt} s")
     v = scenario.vessel
-    eta = np.asarray(scenario.start, float)
-    nu_prev = np.zeros(3)
-    ts, etas, nus, solve_ms, status, preds, iters = [0.0], [eta], [], [], [], [], []
+    meas = plant.reset(np.asarray(scenario.start, float))
+    eta, nu_prev = meas.eta, np.zeros(3)
+    ts, etas, nus, solve_ms, status, preds, iters, modes = [0.0], [eta], [], [], [], [], [], []
     events = world.advance(0.0)
     traffic_log, harbor_log = [world.traffic(0.0)], [world.harbor]
-    reason = "time limit"
-    is_docked = False
-    n_steps = int(np.ceil(scenario.goal.time_limit / sizes.dt))
-    for k in range(n_steps):
-        t = k * sizes.dt
-        traffic = traffic_log[-1]
-        ctrl.update(eta, t, traffic, world.harbor, nu_prev)
-        res = ctrl.step(eta, nu_prev, t, traffic)
+    reason, is_docked = "time limit", False
+    for k in range(int(np.ceil(scenario.goal.time_limit / dt))):
+        t = k * dt
+        res = controller.step(world.snapshot(t, eta, nu_prev))
         solve_ms.append(res.outcome.solve_ms)
         status.append(res.outcome.status)
         iters.append(res.outcome.iterations)
+        modes.append(str(res.mode))
         if record_predictions:
-            preds.append(ctrl.predicted_poses(eta, res.plan))
+            preds.append(controller.predicted_poses(eta, res.plan))
         if on_step is not None:
             on_step(k, eta, res)
-        eta = plant.step(eta, res.nu, sizes.dt)
-        nu_prev = res.nu
+        meas = plant.step(res.nu)
+        eta, nu_prev = meas.eta, res.nu
         nus.append(res.nu)
-        t_next = t + sizes.dt
+        t_next = t + dt
         ts.append(t_next)
         etas.append(eta)
         events += world.advance(t_next)
@@ -123,21 +112,22 @@ def run(scenario: Scenario, solver_name: str = "panoc", config=None, *, solver=N
         if progress is not None:
             progress(t_next, scenario.goal.time_limit)
         hull = geometry.hull_polygon(eta, v.length, v.beam)
-        ellipses = [traffic_ellipse(tr, 0.0) for tr in traffic_log[-1]]
+        ellipses = [geometry.traffic_ellipse(tr, 0.0) for tr in traffic_log[-1]]
         if geometry.clearance(hull, world.harbor, ellipses) <= 0.0:
             reason = "contact"
             break
-        if not ctrl.holding and docked(scenario, eta, res.nu, config.docked_speed, config.docked_yaw_rate):
+        if res.mode != "hold" and docked(scenario, eta, res.nu, config.docked_speed, config.docked_yaw_rate):
             reason, is_docked = "docked", True
             break
     nus.append(np.zeros(3))
-    log = sorted(events + ctrl.log, key=lambda e: e["t"])
+    sup = controller.supervisor
     return RunResult(
-        scenario=scenario, solver=getattr(solver, "name", solver_name), plant=plant.name,
-        dt=sizes.dt, t=np.array(ts), eta=np.array(etas), nu=np.array(nus),
-        solve_ms=np.array(solve_ms), solver_status=status, solver_failures=ctrl.failures,
-        fallbacks=dict(ctrl.fallbacks), docked=is_docked, path=ctrl.path,
-        padded_obstacles=list(ctrl.pmap.obstacles), padded_boundary=ctrl.pmap.boundary,
+        scenario=scenario, solver=getattr(controller.solver, "name", "custom"), plant=plant.name,
+        dt=dt, t=np.array(ts), eta=np.array(etas), nu=np.array(nus),
+        solve_ms=np.array(solve_ms), solver_status=status, solver_failures=controller.failures,
+        fallbacks=dict(controller.fallbacks), docked=is_docked, path=controller.path,
+        padded_obstacles=list(controller.map.planner_map.obstacles),
+        padded_boundary=controller.map.planner_map.boundary,
         predictions=preds, reason=reason, traffic_log=traffic_log, harbor_log=harbor_log,
-        events=log, replans=ctrl.replans, time_held_s=ctrl.time_held,
-        solver_iterations=np.array(iters, dtype=int))
+        events=sorted(events + sup.log, key=lambda e: e["t"]), replans=sup.replans,
+        time_held_s=sup.time_held, solver_iterations=np.array(iters, dtype=int), modes=modes)

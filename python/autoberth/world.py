@@ -2,11 +2,45 @@
 appear or go. The controller sees snapshots of it at the current time and nothing ahead."""
 from __future__ import annotations
 
-from dataclasses import replace
+import math
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .scenario import Event, Harbor, Scenario, Traffic
+
+
+def _vector(name: str, x, labels: str) -> np.ndarray:
+    """3 finite numbers, or ValueError naming them, e.g. "eta must be 3 finite numbers (x, y, psi)"."""
+    try:
+        v = np.asarray(x, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be 3 finite numbers ({labels}), got {x!r}") from None
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} must be 3 finite numbers ({labels}), got {v.tolist()}")
+    return v
+
+
+@dataclass(frozen=True, eq=False)
+class Snapshot:
+    """The world as the controller sees it at time ``t``: the measured pose and velocity, the
+    traffic as it is now and the harbor in force. Validated when built."""
+
+    t: float  # s
+    eta: np.ndarray  # (3,) x, y (m), psi (rad)
+    nu: np.ndarray  # (3,) u, v, r: the body velocity over the last step
+    traffic: tuple[Traffic, ...] = ()
+    harbor: Harbor | None = None  # None: the scenario's
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "eta", _vector("eta", self.eta, "x, y, psi"))
+        object.__setattr__(self, "nu", _vector("nu_prev", self.nu, "u, v, r"))
+        t = self.t
+        if isinstance(t, bool) or not isinstance(t, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(t) or t < 0:
+            raise ValueError(f"t must be a finite time >= 0 s, got {t!r}")
+        object.__setattr__(self, "t", float(t))
+        object.__setattr__(self, "traffic", tuple(self.traffic))
 
 
 class World:
@@ -60,6 +94,10 @@ class World:
     @property
     def harbor(self) -> Harbor:
         return self._harbor
+
+    def snapshot(self, t: float, eta, nu) -> Snapshot:
+        """What the controller sees at t: the boat's state and the world now."""
+        return Snapshot(t=t, eta=eta, nu=nu, traffic=self.traffic(t), harbor=self.harbor)
 
     def traffic(self, t: float) -> tuple[Traffic, ...]:
         """Snapshots at time t: ``center`` is the position at t, ``velocity`` the current one."""

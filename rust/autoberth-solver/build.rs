@@ -1,14 +1,22 @@
-// Export the cargo profile to the crate, so Python can refuse to time a debug build, and tell
-// native.rs where the generated parameter layout is (AUTOBERTH_SOLVER_DIR overrides the default
-// build/solver, for the scaling study's per-size builds).
+// Export the cargo profile to the crate, so Python can refuse to time a debug build; the
+// optimization_engine version actually locked (Cargo.lock), so provenance measures it rather
+// than repeating it; and where the generated parameter layout is (../../build/solver, beside
+// the crate as in the repository, also in the scaling study's per-size copies).
 fn main() {
     let profile = std::env::var("PROFILE").unwrap_or_else(|_| "unknown".into());
     println!("cargo:rustc-env=PROFILE={profile}");
-    let dir = std::env::var("AUTOBERTH_SOLVER_DIR").unwrap_or_else(|_| {
-        format!("{}/../../build/solver", std::env::var("CARGO_MANIFEST_DIR").unwrap())
-    });
+    let manifest = std::env::var("CARGO_MANIFEST_DIR").unwrap();
+    let lock = std::fs::read_to_string(format!("{manifest}/Cargo.lock")).unwrap_or_default();
+    let version = lock
+        .split("[[package]]")
+        .find(|p| p.contains("name = \"optimization_engine\""))
+        .and_then(|p| p.lines().find_map(|l| l.strip_prefix("version = ")))
+        .map(|v| v.trim().trim_matches('"').to_string())
+        .unwrap_or_else(|| "unknown".into());
+    println!("cargo:rustc-env=ENGINE_VERSION={version}");
+    println!("cargo:rerun-if-changed=Cargo.lock");
+    let dir = format!("{manifest}/../../build/solver");
     println!("cargo:rustc-env=AUTOBERTH_LAYOUT={dir}/layout.rs");
-    println!("cargo:rerun-if-env-changed=AUTOBERTH_SOLVER_DIR");
     println!("cargo:rerun-if-changed=build.rs");
     println!("cargo:rerun-if-changed={dir}/layout.rs");
 }

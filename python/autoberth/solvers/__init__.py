@@ -1,20 +1,63 @@
-"""Solver backends behind one interface: PANOC (generated, Rust) and the CasADi baselines."""
-from .base import SolveOutcome, Solver
+"""Solver backends behind one interface: PANOC (generated, Rust) and the CasADi baselines.
 
-__all__ = ["SolveOutcome", "Solver", "make_solver", "SOLVER_NAMES"]
+``REGISTRY`` is the one list of solvers (name -> factory): the command line, the benchmark and
+the public API all read it. Each name is defined by its class (``PanocSolver.NAMES``, the
+``name`` of each CasADi baseline).
+"""
+from __future__ import annotations
 
-SOLVER_NAMES = ("panoc", "panoc-casadi", "ipopt-ss", "ipopt-ms", "fatrop")
+from dataclasses import dataclass
+from typing import Callable
+
+from .base import SolveOutcome, Solver, Status
+from .casadi_nlp import BASELINES
+from .panoc import PanocSettings, PanocSolver
+
+__all__ = ["REGISTRY", "SOLVER_NAMES", "PanocSettings", "SolveOutcome", "Solver", "SolverInfo",
+           "Status", "make_solver"]
 
 
-def make_solver(name: str, sizes=None) -> Solver:
-    """A solver by name (see SOLVER_NAMES)."""
-    if name == "panoc":
-        from .panoc import PanocSolver
-        return PanocSolver(sizes, backend="native")
-    if name == "panoc-casadi":
-        from .panoc import PanocSolver
-        return PanocSolver(sizes, backend="casadi")
-    if name in ("ipopt-ss", "ipopt-ms", "fatrop"):
-        from . import casadi_nlp
-        return casadi_nlp.make(name, sizes)
-    raise ValueError(f"unknown solver {name!r}; choose one of {', '.join(SOLVER_NAMES)}")
+@dataclass(frozen=True)
+class SolverInfo:
+    """A registered solver: its name, what it is, and how to build one."""
+
+    name: str
+    description: str
+    factory: Callable[..., Solver]  # (sizes, realtime) -> Solver
+
+
+def _panoc(backend: str) -> Callable[..., Solver]:
+    def factory(sizes, realtime: bool) -> Solver:
+        settings = PanocSettings.realtime() if realtime else PanocSettings()
+        return PanocSolver(sizes, backend=backend, settings=settings)
+    return factory
+
+
+def _baseline(cls) -> Callable[..., Solver]:
+    return lambda sizes, realtime: cls(sizes)
+
+
+_DESCRIPTIONS = {
+    "native": "PANOC (Rust), hand-written cost and exact adjoint gradient",
+    "casadi": "PANOC (Rust) on the C code opengen generated from the same formulation",
+}
+
+REGISTRY: dict[str, SolverInfo] = {
+    **{name: SolverInfo(name, _DESCRIPTIONS[backend], _panoc(backend))
+       for backend, name in PanocSolver.NAMES.items()},
+    **{name: SolverInfo(name, (cls.__doc__ or name).strip().splitlines()[0], _baseline(cls))
+       for name, cls in BASELINES.items()},
+}
+SOLVER_NAMES: tuple[str, ...] = tuple(REGISTRY)
+
+
+def make_solver(name: str, sizes=None, *, realtime: bool = False) -> Solver:
+    """A solver by name (see ``SOLVER_NAMES``).
+
+    ``realtime`` gives PANOC its wall-clock cap (``PanocSettings.REALTIME_CAP_MS``); the
+    baselines have none and run to convergence or their iteration limit.
+    """
+    info = REGISTRY.get(name)
+    if info is None:
+        raise ValueError(f"unknown solver {name!r}; choose one of {', '.join(SOLVER_NAMES)}")
+    return info.factory(sizes, realtime)

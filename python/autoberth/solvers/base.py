@@ -2,13 +2,35 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import Protocol
 
 import numpy as np
 
-# Statuses that mean "the returned plan is a usable optimum"; anything else is still returned,
-# and the controller decides (a capped solve that improved on its warm start is kept).
-CONVERGED = frozenset({"converged"})
+
+class Status(StrEnum):
+    """How a solve ended: the one list of statuses (the Rust extension's strings are emitted
+    from it at code generation). A ``str``: ``Status.CONVERGED == "converged"``."""
+
+    CONVERGED = "converged"  # a usable optimum within the solver's tolerance
+    MAX_ITERATIONS = "max_iterations"  # the iteration cap: the best iterate is returned
+    MAX_DURATION = "max_duration"  # the wall-clock cap (real-time mode only)
+    NOT_FINITE = "not_finite"  # a cost or gradient evaluation was not finite
+    COST_ERROR = "cost_error"  # the cost evaluation failed
+    INFEASIBLE = "infeasible"  # the baseline reported an infeasible problem
+    ERROR = "error"  # anything else: the backend failed or raised
+
+    @property
+    def failed(self) -> bool:
+        """No usable plan (capped solves still return one)."""
+        return self in _FAILED
+
+    @property
+    def capped(self) -> bool:
+        return self in (Status.MAX_ITERATIONS, Status.MAX_DURATION)
+
+
+_FAILED = frozenset({Status.NOT_FINITE, Status.COST_ERROR, Status.INFEASIBLE, Status.ERROR})
 
 
 @dataclass(frozen=True)
@@ -16,20 +38,23 @@ class SolveOutcome:
     """The result of one solve, in physical units.
 
     ``nu`` is the plan (N, 3) of body velocities; ``cost`` is J(nu, p) as the solver reports it;
-    ``status`` is one of "converged", "max_iterations", "max_duration", "not_finite",
-    "cost_error", "infeasible", "error".
+    ``status`` is a :class:`Status` (a string given is converted; an unknown one raises).
     """
 
     nu: np.ndarray
     cost: float
-    status: str
+    status: Status
     iterations: int
     solve_ms: float  # wall time inside the solver
     cpu_ms: float | None = None  # process CPU time of the solve, where measured
+    detail: str = ""  # what went wrong, for Status.ERROR
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "status", Status(self.status))
 
     @property
     def converged(self) -> bool:
-        return self.status in CONVERGED
+        return self.status is Status.CONVERGED
 
     @property
     def finite(self) -> bool:

@@ -63,39 +63,38 @@ import casadi as cs
 import numpy as np
 
 from ..ocp import NU, NX, Formulation, Sizes
-from .base import SolveOutcome
+from .base import SolveOutcome, Status
 
 NXB = NX + NU  # augmented state xbar = (eta, nu_prev)
-NAMES = ("ipopt-ss", "ipopt-ms", "fatrop")
 
 # IPOPT return_status -> SolveOutcome.status. "Solved_To_Acceptable_Level" means IPOPT met its
 # acceptable_* tolerances for acceptable_iter (15) consecutive iterations: a usable optimum.
 _IPOPT_STATUS = {
-    "Solve_Succeeded": "converged",
-    "Solved_To_Acceptable_Level": "converged",
-    "Feasible_Point_Found": "converged",
-    "Maximum_Iterations_Exceeded": "max_iterations",
-    "Maximum_CpuTime_Exceeded": "max_duration",
-    "Maximum_WallTime_Exceeded": "max_duration",
-    "Infeasible_Problem_Detected": "infeasible",
+    "Solve_Succeeded": Status.CONVERGED,
+    "Solved_To_Acceptable_Level": Status.CONVERGED,
+    "Feasible_Point_Found": Status.CONVERGED,
+    "Maximum_Iterations_Exceeded": Status.MAX_ITERATIONS,
+    "Maximum_CpuTime_Exceeded": Status.MAX_DURATION,
+    "Maximum_WallTime_Exceeded": Status.MAX_DURATION,
+    "Infeasible_Problem_Detected": Status.INFEASIBLE,
 }
 
 
-def _ipopt_status(stats: dict) -> str:
+def _ipopt_status(stats: dict) -> Status:
     # everything else (Restoration_Failed, Invalid_Number_Detected, Error_In_Step_Computation,
     # Search_Direction_Becomes_Too_Small, ...) is an "error"
-    return _IPOPT_STATUS.get(str(stats.get("return_status", "")), "error")
+    return _IPOPT_STATUS.get(str(stats.get("return_status", "")), Status.ERROR)
 
 
-def _fatrop_status(stats: dict) -> str:
+def _fatrop_status(stats: dict) -> Status:
     # casadi passes fatrop's IpSolverReturnFlag through as return_status (fatrop/ip_algorithm/
     # ip_algorithm.hpp): 0 Success, 1 MaxIterExceeded, 2 StopAtAcceptablePoint,
     # 3 LocalInfeasibility, 4 LineSearchFailed, 5 ErrorInStepComputation, 6 Unknown; -1 is an
     # exception inside fatrop.
     flag = stats.get("return_status")
     if stats.get("success") or flag in (0, 2):
-        return "converged"
-    return {1: "max_iterations", 3: "infeasible"}.get(flag, "error")
+        return Status.CONVERGED
+    return {1: Status.MAX_ITERATIONS, 3: Status.INFEASIBLE}.get(flag, Status.ERROR)
 
 
 def _check_options(who: str, *, tol, max_iter, mu_init, push=1e-8, options=None) -> None:
@@ -156,7 +155,7 @@ class _CasadiBaseline:
                             cpu_ms=float(cpu_ms))
 
     def _failed(self, nu_warm, p) -> SolveOutcome:
-        return self._outcome(nu_warm, p, "error", 0, 0.0, 0.0)
+        return self._outcome(nu_warm, p, Status.ERROR, 0, 0.0, 0.0)
 
     @staticmethod
     def _timed(solver, args: dict):
@@ -257,8 +256,8 @@ class _WarmIpopt(_CasadiBaseline):
         status = _ipopt_status(stats)
         if not np.all(np.isfinite(nu)):
             self.reset()
-            return self._outcome(nu_warm, p, "error", stats.get("iter_count", 0), wall, cpu)
-        if status == "converged":
+            return self._outcome(nu_warm, p, Status.ERROR, stats.get("iter_count", 0), wall, cpu)
+        if status is Status.CONVERGED:
             self._lam_x = np.asarray(res["lam_x"]).ravel()
             self._lam_g = np.asarray(res["lam_g"]).ravel()
             self._last_nu = nu
@@ -427,19 +426,19 @@ class FatropMultipleShooting(_CasadiBaseline):
             return self._failed(nu0, p)
         nu = np.clip(self.tx.plan(res["x"]), lo, hi)
         if not np.all(np.isfinite(nu)):
-            return self._outcome(nu0, p, "error", stats.get("iter_count", 0), wall, cpu)
+            return self._outcome(nu0, p, Status.ERROR, stats.get("iter_count", 0), wall, cpu)
         return self._outcome(nu, p, _fatrop_status(stats), stats.get("iter_count", 0), wall, cpu)
 
 
-_CLASSES = {"ipopt-ss": IpoptSingleShooting, "ipopt-ms": IpoptMultipleShooting,
-            "fatrop": FatropMultipleShooting}
+BASELINES = {cls.name: cls for cls in (IpoptSingleShooting, IpoptMultipleShooting,
+                                       FatropMultipleShooting)}
 
 
 def make(name: str, sizes: Sizes | None = None, **options):
-    """A CasADi baseline by name ("ipopt-ss", "ipopt-ms", "fatrop"); options go to its class."""
+    """A CasADi baseline by name (a key of ``BASELINES``); options go to its class."""
     try:
-        cls = _CLASSES[name]
+        cls = BASELINES[name]
     except KeyError:
         raise ValueError(f"unknown CasADi baseline {name!r}; choose one of "
-                         f"{', '.join(NAMES)}") from None
+                         f"{', '.join(BASELINES)}") from None
     return cls(sizes, **options)

@@ -1,7 +1,13 @@
 """The generated PANOC solver (Rust, through pyo3), on the scaled decision vector z in [0, 1]."""
 from __future__ import annotations
 
+import importlib.util
+import json
+import os
 import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
@@ -9,18 +15,81 @@ from ..ocp import NU, Formulation, Sizes, check_plan
 from .base import SolveOutcome
 
 
-def _extension():
-    try:
-        from .. import _solver
-    except ImportError as exc:  # pragma: no cover - only without a build
-        raise RuntimeError("the compiled solver autoberth._solver is missing: run ./build.sh") from exc
-    return _solver
+#: environment variable: load the compiled solver from this file instead of the installed one
+#: (the scaling study runs each size's build in its own process this way)
+EXTENSION_ENV = "AUTOBERTH_SOLVER_EXTENSION"
+_LOADED = None
+
+
+def extension():
+    """The compiled solver module (``autoberth._solver``, or the file named by
+    ``AUTOBERTH_SOLVER_EXTENSION``), loaded once per process."""
+    global _LOADED
+    if _LOADED is None:
+        path = os.environ.get(EXTENSION_ENV)
+        if path:
+            spec = importlib.util.spec_from_file_location("autoberth._solver", path)
+            if spec is None or not Path(path).is_file():
+                raise RuntimeError(f"{EXTENSION_ENV}={path}: no such compiled solver")
+            module = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(module)
+            _LOADED = module
+        else:
+            try:
+                from .. import _solver
+            except ImportError as exc:  # pragma: no cover - only without a build
+                raise RuntimeError("the compiled solver autoberth._solver is missing: run ./build.sh") from exc
+            _LOADED = _solver
+    return _LOADED
+
+
+
+
+def compiled_solver(backend: str = "native", settings: "PanocSettings | None" = None, **overrides):
+    """The compiled extension's ``Solver`` with ``settings`` (default ``PanocSettings()``) and
+    single fields overridden, e.g. ``compiled_solver(max_iterations=3)``."""
+    settings = replace(settings or PanocSettings(), **overrides)
+    return extension().Solver(**settings.kwargs(), backend=backend)
 
 
 def compiled_sizes() -> Sizes:
     """The sizes the compiled extension was generated for."""
-    ext = _extension()
+    ext = extension()
     return Sizes(**ext.SIZES) if hasattr(ext, "SIZES") else Sizes()
+
+
+@dataclass(frozen=True)
+class PanocSettings:
+    """PANOC's run-time settings: the one place their defaults are defined.
+
+    By default PANOC stops on its tolerance or on ``max_iterations``, never on the clock, so a
+    run depends only on its inputs. :meth:`realtime` adds the wall-clock cap for use on a boat.
+
+    Measured on the shipped scenarios against warm-started IPOPT-MS: on 748 paired steps,
+    tolerance 1e-5 leaves 14-25 % of steps more than 1 % (and 1e-3) above IPOPT's cost, 2e-6
+    1.6 %, 1e-6 0.4 %, 5e-7 the same at 1.7x the time. L-BFGS memory 20 cuts the p95 against 10;
+    40 adds nothing.
+    """
+
+    tolerance: float = 1e-6
+    lbfgs_memory: int = 20
+    max_iterations: int = 1000
+    max_duration_ms: float | None = None  # wall-clock cap; None = reproducible
+
+    #: ms, the wall-clock cap of real-time mode: it bounds the tail (the final approach
+    #: alongside the pier) and returns the best iterate; the controller keeps its warm start if
+    #: that was better.
+    REALTIME_CAP_MS: ClassVar[float] = 4.5
+
+    @classmethod
+    def realtime(cls, cap_ms: float | None = None, **overrides) -> "PanocSettings":
+        """The defaults with the wall-clock cap (``REALTIME_CAP_MS`` unless given)."""
+        return cls(max_duration_ms=cls.REALTIME_CAP_MS if cap_ms is None else cap_ms, **overrides)
+
+    def kwargs(self) -> dict:
+        """Keyword arguments of ``autoberth._solver.Solver``."""
+        return {"tolerance": self.tolerance, "lbfgs_memory": self.lbfgs_memory,
+                "max_iterations": self.max_iterations, "max_duration_ms": self.max_duration_ms}
 
 
 class PanocSolver:
@@ -30,32 +99,33 @@ class PanocSolver:
     ----------
     backend : "native" evaluates the hand-written cost and adjoint gradient (fast, skips dead
         terms); "casadi" the C code opengen generated from the same CasADi formulation.
-    tolerance, lbfgs_memory, max_iterations, max_duration_ms : PANOC settings (run time).
+    settings : :class:`PanocSettings` (default: reproducible, no clock).
+    **overrides : single fields of the settings, e.g. ``tolerance=1e-7``.
     """
 
-    # Measured on the shipped scenarios against warm-started IPOPT-MS (README "Tuning"):
-    # on 748 paired steps of the five scenarios, tolerance 1e-5 leaves 14-25 % of steps more than
-    # 1 % (and 1e-3) above IPOPT's cost, 2e-6 1.6 %, 1e-6 0.4 % (median 0.8 ms), 5e-7 the same at
-    # 1.7x the time. L-BFGS memory 20 cuts the p95 against 10; 40 adds nothing. The time cap
-    # (4.5 ms) bounds the tail, which sits in the final approach alongside the pier; it returns
-    # the best iterate, and the controller keeps its warm start if that was better.
-    def __init__(self, sizes: Sizes | None = None, *, backend: str = "native", tolerance: float = 1e-6,
-                 lbfgs_memory: int = 20, max_iterations: int = 1000,
-                 max_duration_ms: float | None = 4.5):
-        ext = _extension()
-        self.name = "panoc" if backend == "native" else "panoc-casadi"
+    #: backend -> solver name (the registry's names for PANOC)
+    NAMES: ClassVar[dict[str, str]] = {"native": "panoc", "casadi": "panoc-casadi"}
+
+    def __init__(self, sizes: Sizes | None = None, *, backend: str = "native",
+                 settings: PanocSettings | None = None, **overrides):
+        ext = extension()
+        if backend not in self.NAMES:
+            raise ValueError(f"backend must be {' or '.join(map(repr, self.NAMES))}, got "
+                             f"{json.dumps(str(backend))}")
+        self.name = self.NAMES[backend]
         self.form = Formulation(Sizes() if sizes is None else sizes)
         if self.form.layout.size != ext.N_PARAMETERS or self.form.sizes.n_decision != ext.N_DECISION:
             raise RuntimeError(
                 f"the compiled solver has {ext.N_PARAMETERS} parameters and {ext.N_DECISION} decision "
                 f"variables, but sizes {self.form.sizes.tag()} need {self.form.layout.size} and "
                 f"{self.form.sizes.n_decision}: run ./build.sh to regenerate it")
-        self._solver = ext.Solver(tolerance=tolerance, lbfgs_memory=lbfgs_memory,
-                                  max_iterations=max_iterations, max_duration_ms=max_duration_ms,
-                                  backend=backend)
+        settings = replace(settings or PanocSettings(), **overrides)
+        self.settings = settings
+        self._solver = compiled_solver(backend, settings)
 
     def _z(self, nu: np.ndarray, p: np.ndarray) -> np.ndarray:
-        return self.form.scale(nu, p)
+        """z of a plan; p and nu come through ``_check``, so they are not checked again."""
+        return self.form.scale_checked(nu, p)
 
     def _nu(self, z: np.ndarray, p: np.ndarray) -> np.ndarray:
         lay = self.form.layout
@@ -84,6 +154,11 @@ class PanocSolver:
         cpu = (time.process_time() - c0) * 1000.0
         return SolveOutcome(nu=self._nu(r.z, p), cost=float(r.cost), status=r.status,
                             iterations=int(r.iterations), solve_ms=float(r.solve_time_ms), cpu_ms=cpu)
+
+    def time_evaluations(self, nu: np.ndarray, p: np.ndarray, repeats: int = 1000) -> tuple[float, float]:
+        """Mean microseconds of one cost and one gradient evaluation at the plan ``nu``."""
+        p, nu = self._check(p, nu)
+        return self._solver.time_evaluations(np.ascontiguousarray(self._z(nu, p)), p, repeats)
 
     def cost(self, p: np.ndarray, nu: np.ndarray) -> float:
         """J(nu, p) as the compiled solver evaluates it (NaN if it overflows)."""

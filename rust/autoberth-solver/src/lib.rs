@@ -155,7 +155,7 @@ pub struct SolveResult {
     z: Py<PyArray1<f64>>,
     /// Cost at z (NaN when the solver failed).
     cost: f64,
-    /// "converged", "max_iterations", "max_duration", "not_finite" or "cost_error".
+    /// A value of `autoberth.solvers.Status` (strings emitted into the layout file).
     status: String,
     iterations: usize,
     /// Wall time inside the solver, milliseconds.
@@ -188,7 +188,8 @@ pub struct Solver {
 #[pymethods]
 impl Solver {
     #[new]
-    #[pyo3(signature = (tolerance = 1e-5, lbfgs_memory = 10, max_iterations = 500, max_duration_ms = None, backend = "native"))]
+    // No defaults here: they are defined once, in `autoberth.solvers.panoc.PanocSettings`.
+    #[pyo3(signature = (*, tolerance, lbfgs_memory, max_iterations, max_duration_ms, backend))]
     fn new(
         tolerance: f64,
         lbfgs_memory: usize,
@@ -312,9 +313,9 @@ impl Solver {
         let result = match r {
             Ok(st) => {
                 let status = match st.exit_status() {
-                    ExitStatus::Converged => "converged",
-                    ExitStatus::NotConvergedIterations => "max_iterations",
-                    ExitStatus::NotConvergedOutOfTime => "max_duration",
+                    ExitStatus::Converged => native::STATUS_CONVERGED,
+                    ExitStatus::NotConvergedIterations => native::STATUS_MAX_ITERATIONS,
+                    ExitStatus::NotConvergedOutOfTime => native::STATUS_MAX_DURATION,
                 };
                 SolveResult {
                     z: PyArray1::from_vec(py, z).unbind(),
@@ -327,8 +328,8 @@ impl Solver {
             }
             Err(e) => {
                 let status = match e {
-                    SolverError::NotFiniteComputation(_) => "not_finite",
-                    _ => "cost_error",
+                    SolverError::NotFiniteComputation(_) => native::STATUS_NOT_FINITE,
+                    _ => native::STATUS_COST_ERROR,
                 };
                 SolveResult {
                     z: PyArray1::from_vec(py, z_start).unbind(),
@@ -429,6 +430,7 @@ fn _solver(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(build_profile, m)?)?;
     m.add("N_DECISION", NZ)?;
     m.add("N_PARAMETERS", NP)?;
+    m.add("ENGINE_VERSION", env!("ENGINE_VERSION"))?;
     let sizes = pyo3::types::PyDict::new(m.py());
     sizes.set_item("horizon", native::HORIZON)?;
     sizes.set_item("dt", native::DT)?;

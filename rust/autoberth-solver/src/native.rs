@@ -10,7 +10,12 @@
 
 #![allow(clippy::needless_range_loop)]
 
-include!(env!("AUTOBERTH_LAYOUT"));
+/// The parameter layout, slot field offsets and status strings, generated from Python.
+#[allow(dead_code)]
+mod layout {
+    include!(env!("AUTOBERTH_LAYOUT"));
+}
+pub use layout::*;
 
 pub const NZ: usize = 3 * HORIZON;
 
@@ -44,17 +49,19 @@ impl<'a> Params<'a> {
         let mut mov_trig = [[0.0; 4]; N_MOVING];
         let mut mov_on = [false; N_MOVING];
         for n in 0..N_MOVING {
-            let s = &p[OFF_MOVING + n * MOVING_SLOT..OFF_MOVING + (n + 1) * MOVING_SLOT];
-            mov_on[n] = s[7] != 0.0;
-            mov_trig[n] = [s[6].cos(), s[6].sin(), 1.0 / (s[4] * s[4]), 1.0 / (s[5] * s[5])];
+            let s = &p[OFF_MOVING + n * MOVING_WIDTH..OFF_MOVING + (n + 1) * MOVING_WIDTH];
+            mov_on[n] = s[MOVING_ON] != 0.0;
+            let (a, b) = (s[MOVING_SEMI_AXES], s[MOVING_SEMI_AXES + 1]);
+            let th = s[MOVING_ROTATION];
+            mov_trig[n] = [th.cos(), th.sin(), 1.0 / (a * a), 1.0 / (b * b)];
         }
         let mut static_on = [false; N_STATIC];
         for n in 0..N_STATIC {
-            static_on[n] = p[OFF_STATIC + n * STATIC_SLOT + STATIC_SLOT - 1] != 0.0;
+            static_on[n] = p[OFF_STATIC + n * STATIC_WIDTH + STATIC_ON] != 0.0;
         }
         let mut boundary_on = [false; N_BOUNDARY];
         for m in 0..N_BOUNDARY {
-            boundary_on[m] = p[OFF_BOUNDARY + m * BOUNDARY_ROW + 3] != 0.0;
+            boundary_on[m] = p[OFF_BOUNDARY + m * BOUNDARY_WIDTH + BOUNDARY_ON] != 0.0;
         }
         let mut seg = [[0.0; 5]; N_PATH - 1];
         for j in 0..N_PATH - 1 {
@@ -173,14 +180,15 @@ fn point_cost(pr: &Params, q: [f64; 2], t: f64, g: Option<&mut [f64; 2]>) -> f64
         if !pr.boundary_on[m] {
             continue;
         }
-        let row = &p[OFF_BOUNDARY + m * BOUNDARY_ROW..];
-        let v = row[0] * q[0] + row[1] * q[1] - row[2]; // -h
+        let row = &p[OFF_BOUNDARY + m * BOUNDARY_WIDTH..];
+        let (ax, ay) = (row[BOUNDARY_NORMAL], row[BOUNDARY_NORMAL + 1]);
+        let v = ax * q[0] + ay * q[1] - row[BOUNDARY_OFFSET]; // -h
         if v > 0.0 {
-            let on = row[3];
+            let on = row[BOUNDARY_ON];
             jb += on * v * v;
             if want {
-                gx += w[W_BOUNDARY] * on * 2.0 * v * row[0];
-                gy += w[W_BOUNDARY] * on * 2.0 * v * row[1];
+                gx += w[W_BOUNDARY] * on * 2.0 * v * ax;
+                gy += w[W_BOUNDARY] * on * 2.0 * v * ay;
             }
         }
     }
@@ -190,17 +198,21 @@ fn point_cost(pr: &Params, q: [f64; 2], t: f64, g: Option<&mut [f64; 2]>) -> f64
         if !pr.static_on[n] {
             continue;
         }
-        let s = &p[OFF_STATIC + n * STATIC_SLOT..OFF_STATIC + (n + 1) * STATIC_SLOT];
+        let s = &p[OFF_STATIC + n * STATIC_WIDTH..OFF_STATIC + (n + 1) * STATIC_WIDTH];
+        // half-space m: normal at s[hs(m) + HALFSPACE_NORMAL..], offset at s[hs(m) + HALFSPACE_OFFSET]
+        let hs = |m: usize| STATIC_HALFSPACES + m * HALFSPACE_WIDTH;
         let mut h = [0.0; HALFSPACES_PER_OBSTACLE];
         for m in 0..HALFSPACES_PER_OBSTACLE {
-            let hm = s[3 * m + 2] - s[3 * m] * q[0] - s[3 * m + 1] * q[1];
+            let o = hs(m);
+            let hm = s[o + HALFSPACE_OFFSET] - s[o + HALFSPACE_NORMAL] * q[0]
+                - s[o + HALFSPACE_NORMAL + 1] * q[1];
             if hm <= 0.0 {
                 continue 'slots;
             }
             h[m] = hm;
         }
-        let on = s[STATIC_SLOT - 1];
-        let scale = s[3 * HALFSPACES_PER_OBSTACLE];
+        let on = s[STATIC_ON];
+        let scale = s[STATIC_SCALE];
         let mut prod = scale;
         for m in 0..HALFSPACES_PER_OBSTACLE {
             prod *= h[m] * h[m];
@@ -216,8 +228,8 @@ fn point_cost(pr: &Params, q: [f64; 2], t: f64, g: Option<&mut [f64; 2]>) -> f64
                     }
                 }
                 let d = w[W_OBSTACLE] * on * others * 2.0 * h[m];
-                gx -= d * s[3 * m];
-                gy -= d * s[3 * m + 1];
+                gx -= d * s[hs(m) + HALFSPACE_NORMAL];
+                gy -= d * s[hs(m) + HALFSPACE_NORMAL + 1];
             }
         }
     }
@@ -227,15 +239,15 @@ fn point_cost(pr: &Params, q: [f64; 2], t: f64, g: Option<&mut [f64; 2]>) -> f64
         if !pr.mov_on[n] {
             continue;
         }
-        let s = &p[OFF_MOVING + n * MOVING_SLOT..];
+        let s = &p[OFF_MOVING + n * MOVING_WIDTH..];
         let [c, sn, ia2, ib2] = pr.mov_trig[n];
-        let dx = q[0] - (s[0] + t * s[2]);
-        let dy = q[1] - (s[1] + t * s[3]);
+        let dx = q[0] - (s[MOVING_CENTER] + t * s[MOVING_VELOCITY]);
+        let dy = q[1] - (s[MOVING_CENTER + 1] + t * s[MOVING_VELOCITY + 1]);
         let along = c * dx + sn * dy;
         let across = -sn * dx + c * dy;
         let phi = 1.0 - along * along * ia2 - across * across * ib2;
         if phi > 0.0 {
-            let on = s[7];
+            let on = s[MOVING_ON];
             jd += on * phi * phi;
             if want {
                 let k = w[W_MOVING] * on * 2.0 * phi;

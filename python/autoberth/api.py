@@ -1,0 +1,157 @@
+"""The public Python API: load a scenario, plan it, dock it, look at the run.
+
+>>> import autoberth
+>>> run = autoberth.dock(autoberth.load_scenario("scenarios/small.toml"))
+>>> run.metrics()["docked"]
+True
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from . import sim
+from .mpc import Controller, MpcConfig
+from .plants import Plant, check_environment, make_plant
+from .scenario import Scenario, load_scenario
+from .solvers import Solver, make_solver
+from .world import World
+
+__all__ = ["Run", "dock", "plan", "simulate"]
+
+
+def _scenario(scenario: Scenario | str | Path) -> Scenario:
+    return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+
+
+def plan(scenario: Scenario | str | Path) -> np.ndarray:
+    """The planned path of a scenario, start to berth.
+
+    Parameters
+    ----------
+    scenario : a :class:`Scenario`, or the path of a scenario file.
+
+    Returns
+    -------
+    (M, 2) array of x, y (m): the visibility-graph path over the padded harbor.
+
+    Raises
+    ------
+    autoberth.PlanningError
+        No path (one line naming start, goal and why).
+    """
+    from . import planner
+
+    sc = _scenario(scenario)
+    return planner.plan_path(planner.padded_map(sc.harbor, sc.vessel), sc.start[:2], sc.goal.pose[:2])
+
+
+def simulate(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
+             plant: str | Plant = "kinematic", config: MpcConfig | None = None,
+             realtime: bool = False, record_predictions: bool = False,
+             progress: Callable[[float, float], None] | None = None,
+             on_step: Callable | None = None) -> sim.RunResult:
+    """Dock in closed loop and return the raw :class:`autoberth.sim.RunResult`.
+
+    ``solver`` and ``plant`` are names (``SOLVER_NAMES``, ``PLANTS``) or objects; ``realtime``
+    gives PANOC its wall-clock cap (off by default: a run then depends only on its inputs).
+    """
+    sc = _scenario(scenario)
+    check_environment(sc, plant)
+    config = config or MpcConfig()
+    if isinstance(solver, str):
+        solver = make_solver(solver, config.sizes, realtime=realtime)
+    if isinstance(plant, str):
+        plant = make_plant(plant, config.sizes.dt)
+    controller = Controller(sc, solver, config)
+    return sim.run(sc, controller, plant, World(sc), record_predictions=record_predictions,
+                   progress=progress, on_step=on_step)
+
+
+def dock(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
+         plant: str | Plant = "kinematic", config: MpcConfig | None = None,
+         realtime: bool = False, record_predictions: bool = False,
+         progress: Callable[[float, float], None] | None = None) -> "Run":
+    """Dock a scenario in closed loop.
+
+    Parameters
+    ----------
+    scenario : a :class:`Scenario`, or the path of a scenario file.
+    solver : a name from ``SOLVER_NAMES`` (default ``"panoc"``) or a solver object.
+    plant : a name from ``autoberth.plants.PLANTS`` (default ``"kinematic"``) or a plant.
+    config : controller settings (``MpcConfig``); default sizes and weights when None.
+    realtime : give PANOC its wall-clock cap (``PanocSettings.REALTIME_CAP_MS``).
+    record_predictions : keep each step's predicted horizon (for ``Run.save(animate=True)``).
+    progress : called as ``progress(t, time_limit)`` after every step.
+
+    Returns
+    -------
+    Run
+
+    Raises
+    ------
+    autoberth.ScenarioError
+        A bad scenario file, or wind and current on a plant that ignores them.
+    autoberth.PlanningError
+        No path from the start.
+    """
+    return Run(simulate(scenario, solver=solver, plant=plant, config=config, realtime=realtime,
+                        record_predictions=record_predictions, progress=progress))
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    """One docking run: its arrays, its metrics and its outputs.
+
+    Attributes
+    ----------
+    result : the :class:`autoberth.sim.RunResult` (every array of the run).
+    """
+
+    result: sim.RunResult
+
+    @property
+    def scenario(self) -> Scenario:
+        return self.result.scenario
+
+    @property
+    def docked(self) -> bool:
+        return bool(self.result.docked)
+
+    @property
+    def reason(self) -> str:
+        """Why the run ended: "docked", "contact", "time limit"."""
+        return self.result.reason
+
+    @property
+    def trajectory(self) -> np.ndarray:
+        """(K, 7) rows t, x, y, psi, u, v, r: the columns of ``trajectory.csv``."""
+        r = self.result
+        return np.column_stack([r.t, r.eta, r.nu])
+
+    @cached_property
+    def _metrics(self) -> dict:
+        from .metrics import compute_metrics
+
+        return compute_metrics(self.result)
+
+    def metrics(self) -> dict:
+        """The ``metrics.json`` dictionary (docs/scenario-format.md): plain JSON values."""
+        return dict(self._metrics)
+
+    def save(self, out_dir: str | Path, *, animate: bool = False) -> Path:
+        """Write the run outputs into ``out_dir``: trajectory.csv, metrics.json, events.csv,
+        run.png and, with ``animate``, run.gif. Returns the folder."""
+        from .outputs import write_outputs
+
+        write_outputs(self.result, out_dir, animate=animate)
+        return Path(out_dir)
+
+    def __repr__(self) -> str:
+        m = self._metrics
+        return (f"Run({self.scenario.name!r}, {m['reason']}, solver={m['solver']!r}, "
+                f"final error {m['final_position_error_m']:.3f} m / {m['final_heading_error_deg']:.2f} deg)")
