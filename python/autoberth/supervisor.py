@@ -119,6 +119,9 @@ class Supervisor:
         v, sizes = scenario.vessel, config.sizes
         self.dt = sizes.dt
         self.lookahead = max(v.cruise_speed * sizes.horizon * sizes.dt, 2.0)
+        # astern the boat is slower: a target one cruise-horizon back would be out of reach, and
+        # an unreachable target pins the plan to its bounds (PANOC's slowest steps)
+        self.astern_lookahead = max(min(v.cruise_speed, abs(v.surge[0])) * sizes.horizon * sizes.dt, 2.0)
         self.approach = config.final_approach * self.lookahead
         self.base_weights = weights_vector(**config.full_weights())
         self.log: list[dict] = []
@@ -210,7 +213,8 @@ class Supervisor:
         backing = self.route.astern and self.staged
         end_xy = goal[:2] if self.staged else tr.point_at(self.route.s_stage)
         remaining = self._remaining()
-        xy = tr.point_at(self.s + self.lookahead) if remaining > self.lookahead else end_xy
+        reach = self.astern_lookahead if backing else self.lookahead
+        xy = tr.point_at(self.s + reach) if remaining > reach else end_xy
         psi_f = goal[2] if remaining <= self.approach or backing else tr.heading_at(self.s + self.lookahead)
         alpha = float(np.clip((self.approach - remaining) / (self.approach - self.lookahead + 1e-9), 0.0, 1.0))
         if backing:
