@@ -14,10 +14,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def _rec(step, panoc_ms, other_ms, panoc_cost, other_cost, status="converged"):
     return {"scenario": "s", "step": step, "t": step * 0.25, "solvers": {
-        "panoc": {"wall_ms": panoc_ms, "cpu_ms": panoc_ms, "iterations": 5, "status": "converged",
-                  "cost": panoc_cost, "bound_violation": 0.0},
-        "other": {"wall_ms": other_ms, "cpu_ms": other_ms, "iterations": 3, "status": status,
-                  "cost": other_cost, "bound_violation": 0.0}}}
+        "panoc": {"wall_ms": panoc_ms, "internal_ms": panoc_ms, "cpu_ms": panoc_ms, "iterations": 5,
+                  "status": "converged", "cost": panoc_cost, "bound_violation": 0.0},
+        "other": {"wall_ms": other_ms, "internal_ms": other_ms / 2, "cpu_ms": other_ms, "iterations": 3,
+                  "status": status, "cost": other_cost, "bound_violation": 0.0}}}
 
 
 def test_ratios_are_medians_of_per_step_pairs_not_ratios_of_medians():
@@ -37,6 +37,7 @@ def test_cost_tests_relative_and_with_absolute_slack():
     s = summarize(recs, ["panoc", "other"])["other"]
     assert s["cost_within_1pct"] == pytest.approx(2 / 4)
     assert s["cost_within_1pct_or_1e-3"] == pytest.approx(3 / 4)
+    assert s["cost_within_1pct_or_1e-6"] == pytest.approx(2 / 4)  # 1.9e-4 above: not within 1e-6
     assert s["cost_within_1pct_where_cost_ge_1e-3"] == pytest.approx(2 / 3)
     assert s["steps_cost_ge_1e-3"] == 3
 
@@ -44,20 +45,29 @@ def test_cost_tests_relative_and_with_absolute_slack():
 def test_failures_and_capped_solves_are_told_apart():
     recs = [_rec(0, 1, 1, 1, 1, status="max_iterations"), _rec(1, 1, 1, 1, None, status="error")]
     s = summarize(recs, ["panoc", "other"])["other"]
-    assert s["capped"] == 1 and s["failures"] == 1
+    assert s["capped"] == 1 and s["failures"] == 1 and s["iteration_capped"] == 1
 
 
 def test_bench_smoke_writes_paired_records_and_summary(tmp_path):
     sc = load_scenario(ROOT / "scenarios" / "small.toml")
     sc = replace(sc, goal=replace(sc.goal, time_limit=4.0))  # 16 MPC steps
-    assert run_bench([sc], ["panoc", "ipopt-ms"], out=tmp_path, closed_loop=False) == 0
+    assert run_bench([sc], ["panoc", "ipopt-ms", "ipopt-ms-full"], out=tmp_path, closed_loop=False) == 0
     doc = json.loads((tmp_path / "bench.json").read_text())
     assert doc["provenance"]["build_profile"] == "release"
     assert doc["provenance"]["OPENBLAS_NUM_THREADS"] == "1"
+    assert doc["provenance"]["optimization_engine"] == "0.12.0"
+    assert doc["provenance"]["panoc_settings"]["max_duration_ms"] is None  # no clock in the figures
     steps = doc["steps"]
-    assert len(steps) == 16 and all(set(r["solvers"]) == {"panoc", "ipopt-ms"} for r in steps)
-    for key in ("median_ms", "p95_ms", "max_ms", "failures", "median_ratio_to_panoc", "cost_within_1pct"):
+    rows = {"panoc", "ipopt-ms", "ipopt-ms-full", "panoc-rt4.5", "panoc-rt10"}
+    assert len(steps) == 16 and all(set(r["solvers"]) == rows for r in steps)
+    for key in ("median_ms", "p95_ms", "p99_ms", "max_ms", "failures", "capped", "median_ratio_to_panoc",
+                "cost_within_1pct", "cost_within_1pct_where_cost_ge_1e-3", "internal_median_ms"):
         assert key in doc["summary"]["ipopt-ms"]
+    # the sized and the full-layout IPOPT solve the same problems to the same cost
+    for r in steps:
+        a, b = r["solvers"]["ipopt-ms"]["cost"], r["solvers"]["ipopt-ms-full"]["cost"]
+        assert a == pytest.approx(b, rel=1e-6, abs=1e-9)
+    assert all(r["solvers"]["panoc"]["wall_ms"] >= r["solvers"]["panoc"]["internal_ms"] for r in steps)
     ratios = [r["solvers"]["ipopt-ms"]["wall_ms"] / r["solvers"]["panoc"]["wall_ms"] for r in steps]
     assert doc["summary"]["ipopt-ms"]["median_ratio_to_panoc"] == pytest.approx(float(np.median(ratios)))
     for png in ("solve_time_cdf.png", "solve_time_along_run.png", "cost_gaps.png"):

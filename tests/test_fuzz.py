@@ -671,3 +671,10 @@ class CostRaises(Troubled):
 def test_a_failing_cost_evaluation_is_a_failed_step_not_a_crash(small):
     run, seen = _run(small, CostRaises(make_solver("panoc"), "max_iterations", [10]))
     _assert_safe(run, small)
+    # the capped plan cannot be judged against the warm start: the step has failed, the boat
+    # rides the shifted previous plan, and the failure is counted
+    assert seen[10] == "shifted_plan"
+    assert all(f is None for f in seen[:10])
+    m = compute_metrics(run)
+    assert m["solver_failures"] == 1 and m["fallbacks"]["shifted_plan"] == 1
+    assert m["docked"] and not m["collision"]

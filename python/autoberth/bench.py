@@ -1,9 +1,22 @@
 """Paired solver benchmark: the same problems, the same warm starts, one common judge.
 
-The closed loop is driven by PANOC. At every step the exact parameter vector and warm start that
-PANOC got are handed to every other solver; each solution is judged by the one CasADi cost
-function and its largest bound violation. Ratios are taken pair by pair (same step). Then, unless
-disabled, the loop is run again driven by each baseline, to compare closed-loop outcomes.
+The closed loop is driven by PANOC (reproducible: no clock cap). At every step the exact
+parameter vector and warm start that PANOC got are handed to every other solver; each solution
+is judged by the one CasADi cost function and its largest bound violation. Every solver is
+timed the same way: the whole call from Python (checks, scaling, repacking included), with the
+solver's own internal time recorded beside it. Ratios are taken pair by pair (same step).
+
+Rows:
+
+- ``ipopt-ms``, ``ipopt-ss``, ``fatrop``: each baseline at its best, on the NLP sized to the
+  slots switched on at that step (``solvers.casadi_nlp.SlotSized``); ``*-full``: the same on
+  the full layout, every slot evaluated;
+- ``panoc-rt4.5``, ``panoc-rt10``: PANOC with the real-time wall-clock cap (4.5 ms, 10 ms) on
+  the same problems: how often the cap binds and what it costs. Timing-dependent by nature, so
+  measured apart from the reproducible rows.
+
+Then, unless disabled, the loop is run again driven by each best-configured baseline, to
+compare closed-loop outcomes.
 """
 from __future__ import annotations
 
@@ -23,6 +36,43 @@ from .solvers import Status, make_solver
 
 DRIVER = "panoc"
 ABS_SLACK = 1e-3  # cost units: "within 1 %" also passes within this absolute slack (tiny costs)
+TIGHT_SLACK = 1e-6  # the same with a slack far below any gap that matters
+REALTIME_CAPS_MS = (4.5, 10.0)  # the real-time rows: PANOC with these wall-clock caps
+DEFAULT_SOLVERS = ("panoc", "ipopt-ms", "fatrop", "ipopt-ss", "ipopt-ms-full", "fatrop-full",
+                   "ipopt-ss-full")
+
+
+def realtime_name(cap_ms: float) -> str:
+    return f"panoc-rt{cap_ms:g}"
+
+
+class _Timed:
+    """A solver whose every ``solve`` is timed as a whole call from Python (``last_call_ms``)."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.last_call_ms = float("nan")
+
+    def solve(self, p, nu_warm):
+        t0 = time.perf_counter()
+        out = self.inner.solve(p, nu_warm)
+        self.last_call_ms = (time.perf_counter() - t0) * 1000.0
+        return out
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+
+def _solver(name: str, sizes: Sizes):
+    """A bench row by name: a registered solver, or PANOC with a real-time cap."""
+    for cap in REALTIME_CAPS_MS:
+        if name == realtime_name(cap):
+            from .solvers.panoc import PanocSettings, PanocSolver
+
+            solver = PanocSolver(sizes, settings=PanocSettings.realtime(cap))
+            solver.name = name
+            return solver
+    return make_solver(name, sizes)
 
 
 def _cpu() -> str:
@@ -64,10 +114,11 @@ def _violation(nu: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
 
 
 def _stats(x) -> dict:
-    x = np.asarray([v for v in x if np.isfinite(v)], float)
+    x = np.asarray([v for v in x if v is not None and np.isfinite(v)], float)
     if x.size == 0:
-        return {"median": None, "p95": None, "max": None}
-    return {"median": float(np.median(x)), "p95": float(np.percentile(x, 95)), "max": float(np.max(x))}
+        return {"median": None, "p95": None, "p99": None, "max": None}
+    return {"median": float(np.median(x)), "p95": float(np.percentile(x, 95)),
+            "p99": float(np.percentile(x, 99)), "max": float(np.max(x))}
 
 
 def paired_run(scenario, solvers: dict, form: Formulation, progress=None) -> tuple[list[dict], dict]:
@@ -75,22 +126,24 @@ def paired_run(scenario, solvers: dict, form: Formulation, progress=None) -> tup
     judge = form.cost_function
     layout = form.layout
     records: list[dict] = []
+    timed = {name: _Timed(s) for name, s in solvers.items()}
 
     def on_step(k, eta, res):
         p, warm = res.params, res.warm
         lo, hi = p[layout["nu_min"]], p[layout["nu_max"]]
         rec = {"scenario": scenario.name, "step": k, "t": k * form.sizes.dt, "solvers": {}}
         outcomes = {DRIVER: res.outcome}
-        for name, solver in solvers.items():
-            if name == DRIVER:
-                continue
-            outcomes[name] = solver.solve(p, warm)
+        for name, solver in timed.items():
+            if name != DRIVER:
+                outcomes[name] = solver.solve(p, warm)
         for name, out in outcomes.items():
             nu = np.asarray(out.nu, float)
             cost = float(judge(nu.ravel(), p)) if np.all(np.isfinite(nu)) else float("nan")
             rec["solvers"][name] = {
-                "wall_ms": float(out.solve_ms), "cpu_ms": None if out.cpu_ms is None else float(out.cpu_ms),
-                "iterations": int(out.iterations), "status": out.status,
+                "wall_ms": timed[name].last_call_ms,  # the whole call from Python
+                "internal_ms": float(out.solve_ms),  # the solver's own clock
+                "cpu_ms": None if out.cpu_ms is None else float(out.cpu_ms),
+                "iterations": int(out.iterations), "status": str(out.status),
                 "cost": cost if np.isfinite(cost) else None,
                 "bound_violation": _violation(nu, lo, hi),
             }
@@ -98,7 +151,7 @@ def paired_run(scenario, solvers: dict, form: Formulation, progress=None) -> tup
         if progress:
             progress()
 
-    run = simulate(scenario, config=MpcConfig(sizes=form.sizes), solver=solvers[DRIVER], on_step=on_step)
+    run = simulate(scenario, config=MpcConfig(sizes=form.sizes), solver=timed[DRIVER], on_step=on_step)
     return records, compute_metrics(run)
 
 
@@ -106,43 +159,52 @@ def summarize(records: list[dict], names: list[str]) -> dict:
     """Per-solver summary with pairwise ratios to PANOC (median of per-step ratios)."""
     summary = {}
     for name in names:
-        times, ratios, within, within_abs, within_big = [], [], [], [], []
-        failures, capped, viol, iters = 0, 0, [], []
+        times, internal, ratios, iters = [], [], [], []
+        within, within_abs, within_tight, within_big = [], [], [], []
+        failures, capped, at_cap, viol = 0, 0, 0, []
         for rec in records:
-            s = rec["solvers"].get(name)
-            d = rec["solvers"].get(DRIVER)
+            s, d = rec["solvers"].get(name), rec["solvers"].get(DRIVER)
             if s is None or d is None:
                 continue
             times.append(s["wall_ms"])
+            internal.append(s.get("internal_ms", s["wall_ms"]))
             iters.append(s["iterations"])
             viol.append(s["bound_violation"])
-            if Status(s["status"]).failed or s["cost"] is None or s["bound_violation"] > 1e-6:
+            status = Status(s["status"])
+            if status.failed or s["cost"] is None or s["bound_violation"] > 1e-6:
                 failures += 1  # no usable plan
-            elif s["status"] != Status.CONVERGED:
+            elif status.capped:
                 capped += 1  # stopped by its iteration or time cap: the best iterate, usable
+                at_cap += status is Status.MAX_ITERATIONS
             if d["wall_ms"] > 0:
                 ratios.append(s["wall_ms"] / d["wall_ms"])
             if s["cost"] is not None and d["cost"] is not None:
-                gap = d["cost"] - s["cost"]
-                within.append(gap <= 0.01 * abs(s["cost"]))
-                within_abs.append(gap <= 0.01 * abs(s["cost"]) + ABS_SLACK)
+                gap, tol = d["cost"] - s["cost"], 0.01 * abs(s["cost"])
+                within.append(gap <= tol)
+                within_abs.append(gap <= tol + ABS_SLACK)
+                within_tight.append(gap <= tol + TIGHT_SLACK)
                 if abs(s["cost"]) >= ABS_SLACK:
-                    within_big.append(gap <= 0.01 * abs(s["cost"]))
-        st = _stats(times)
+                    within_big.append(gap <= tol)
+        st, it, ist = _stats(times), _stats(iters), _stats(internal)
+        mean = (lambda x: float(np.mean(x)) if x else None)
         summary[name] = {
             "steps": len(times),
-            "median_ms": st["median"], "p95_ms": st["p95"], "max_ms": st["max"],
+            "median_ms": st["median"], "p95_ms": st["p95"], "p99_ms": st["p99"], "max_ms": st["max"],
+            "internal_median_ms": ist["median"], "internal_p95_ms": ist["p95"],
             "failures": failures,
-            "capped": capped,
-            "median_iterations": float(np.median(iters)) if iters else None,
+            "capped": capped,  # stopped by a cap (iterations or the clock)
+            "iteration_capped": at_cap,
+            "median_iterations": it["median"], "p95_iterations": it["p95"],
+            "p99_iterations": it["p99"], "max_iterations": it["max"],
             "max_bound_violation": float(max(viol)) if viol else None,
             "median_ratio_to_panoc": float(np.median(ratios)) if ratios else None,
-            "cost_within_1pct": float(np.mean(within)) if within else None,
-            "cost_within_1pct_or_1e-3": float(np.mean(within_abs)) if within_abs else None,
             # the 1 % test on steps whose baseline cost is >= 1e-3 (below that, both solvers sit
-            # at their own tolerances: transit steps cost ~1e-8)
-            "cost_within_1pct_where_cost_ge_1e-3": float(np.mean(within_big)) if within_big else None,
+            # at their own tolerances: transit steps cost ~1e-8): the figure that means something
+            "cost_within_1pct_where_cost_ge_1e-3": mean(within_big),
             "steps_cost_ge_1e-3": len(within_big),
+            "cost_within_1pct_or_1e-6": mean(within_tight),
+            "cost_within_1pct": mean(within),
+            "cost_within_1pct_or_1e-3": mean(within_abs),
         }
     return summary
 
@@ -158,36 +220,60 @@ def cost_gaps(records: list[dict], name: str) -> np.ndarray:
 
 
 def _markdown(prov: dict, summary: dict, closed: dict, names: list[str], records) -> str:
-    lines = ["# autoberth bench", "",
-             f"Build `{prov['build_profile']}`, sizes {prov['sizes']}, casadi {prov['casadi']}, "
-             f"optimization_engine {prov['optimization_engine']}, CPU {prov['cpu']} ({prov['cores']} cores), "
-             f"OPENBLAS_NUM_THREADS={prov['OPENBLAS_NUM_THREADS']}, {prov['date']}.", "",
-             "Paired: every solver gets PANOC's parameters and warm start at every step; costs are the "
-             "one CasADi cost function evaluated at each solver's plan.", "",
-             "| solver | steps | median ms | p95 ms | max ms | ratio to PANOC (median of pairs) | "
-             "failures | capped | cost within 1 % | within 1 % or 1e-3 | within 1 % where cost ≥ 1e-3 | "
-             "max bound violation |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-
     def f(x, fmt="{:.3f}"):
         return "—" if x is None else fmt.format(x)
 
+    lines = ["# autoberth bench", "",
+             f"Build `{prov['build_profile']}`, sizes {prov['sizes']}, PANOC {prov['panoc_settings']}, "
+             f"casadi {prov['casadi']}, optimization_engine {prov['optimization_engine']}, CPU {prov['cpu']} "
+             f"({prov['cores']} cores), OPENBLAS_NUM_THREADS={prov['OPENBLAS_NUM_THREADS']}, {prov['date']}.", "",
+             "Paired: every solver gets PANOC's parameters and warm start at every step; costs are the "
+             "one CasADi cost function evaluated at each solver's plan. Times are the whole call from "
+             "Python; the solver's own clock is beside it. `*-full`: the full layout, every slot "
+             "evaluated; the other baselines are sized to the slots switched on.", "",
+             "| solver | steps | median ms | p95 ms | p99 ms | max ms | internal median ms | "
+             "PANOC's lead (median of per-step ratios) | cost within 1 % where cost ≥ 1e-3 | "
+             "within 1 % or 1e-6, all steps | failures | capped | max bound violation |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for n in names:
         s = summary[n]
-        lines.append(f"| {n} | {s['steps']} | {f(s['median_ms'])} | {f(s['p95_ms'])} | {f(s['max_ms'])} | "
-                     f"{f(s['median_ratio_to_panoc'], '{:.1f}×')} | {s['failures']} | {s['capped']} | "
-                     f"{f(s['cost_within_1pct'], '{:.1%}')} | {f(s['cost_within_1pct_or_1e-3'], '{:.1%}')} | "
-                     f"{f(s['cost_within_1pct_where_cost_ge_1e-3'], '{:.1%}')} ({s['steps_cost_ge_1e-3']}) | "
-                     f"{f(s['max_bound_violation'], '{:.1e}')} |")
+        lead = "—" if n == DRIVER else f(s["median_ratio_to_panoc"], "{:.1f}×")
+        lines.append(
+            f"| {n} | {s['steps']} | {f(s['median_ms'])} | {f(s['p95_ms'])} | {f(s['p99_ms'])} | "
+            f"{f(s['max_ms'])} | {f(s['internal_median_ms'])} | {lead} | "
+            f"{'—' if n == DRIVER else f(s['cost_within_1pct_where_cost_ge_1e-3'], '{:.1%}')} "
+            f"({s['steps_cost_ge_1e-3']}) | {'—' if n == DRIVER else f(s['cost_within_1pct_or_1e-6'], '{:.1%}')} | "
+            f"{s['failures']} | {s['capped']} | {f(s['max_bound_violation'], '{:.1e}')} |")
+    d = summary[DRIVER]
+    lines += ["", "## PANOC's iterations (no clock: tolerance or iteration cap)", "",
+              "| median | p95 | p99 | max | steps at the iteration cap |", "|---|---|---|---|---|",
+              f"| {f(d['median_iterations'], '{:.0f}')} | {f(d['p95_iterations'], '{:.0f}')} | "
+              f"{f(d['p99_iterations'], '{:.0f}')} | {f(d['max_iterations'], '{:.0f}')} | "
+              f"{d['iteration_capped']} of {d['steps']} ({d['iteration_capped'] / max(d['steps'], 1):.1%}) |"]
+    rt = [n for n in names if n.startswith("panoc-rt")]
+    if rt:
+        lines += ["", "## The real-time cap (wall clock, timing-dependent)", "",
+                  "| cap | steps where it binds | cost within 1 % of uncapped PANOC where cost ≥ 1e-3 | "
+                  "cost gap to uncapped PANOC, p95 / max |", "|---|---|---|---|"]
+        for n in rt:
+            g = -cost_gaps(records, n)  # (J_capped - J_panoc) / |J_panoc|, positive = worse
+            bind = sum(r["solvers"][n]["status"] == Status.MAX_DURATION for r in records if n in r["solvers"])
+            big = [r for r in records if n in r["solvers"] and r["solvers"][DRIVER]["cost"] is not None
+                   and abs(r["solvers"][DRIVER]["cost"]) >= ABS_SLACK and r["solvers"][n]["cost"] is not None]
+            ok = [r["solvers"][n]["cost"] - r["solvers"][DRIVER]["cost"] <= 0.01 * abs(r["solvers"][DRIVER]["cost"])
+                  for r in big]
+            lines.append(f"| {n.removeprefix('panoc-rt')} ms | {bind} of {len(records)} "
+                         f"({bind / max(len(records), 1):.1%}) | {np.mean(ok):.1%} ({len(ok)}) | "
+                         f"{np.percentile(g, 95):.1e} / {np.max(g):.1e} |")
     lines += ["", "## Cost gaps (PANOC minus baseline, relative)", "",
-              "| baseline | p5 | median | p95 | max |", "|---|---|---|---|---|"]
+              "| baseline | p5 | median | p95 | p99 | max |", "|---|---|---|---|---|---|"]
     for n in names:
-        if n == DRIVER:
+        if n == DRIVER or n.startswith("panoc-rt"):
             continue
         g = cost_gaps(records, n)
         if g.size:
             lines.append(f"| {n} | {np.percentile(g, 5):.2e} | {np.median(g):.2e} | "
-                         f"{np.percentile(g, 95):.2e} | {np.max(g):.2e} |")
+                         f"{np.percentile(g, 95):.2e} | {np.percentile(g, 99):.2e} | {np.max(g):.2e} |")
     if closed:
         lines += ["", "## Closed loops driven by each solver", "",
                   "| scenario | solver | docked | time s | pos err m | heading err deg | min clearance m | "
@@ -249,7 +335,7 @@ def _plots(records, names, out: Path) -> None:
 
 
 def run_bench(scenarios, solver_names, horizons=(40,), out: Path = Path("bench-out"),
-              closed_loop: bool = True) -> int:
+              closed_loop: bool = True, realtime: bool = True) -> int:
     from rich.console import Console
     from rich.progress import Progress
 
@@ -265,27 +351,33 @@ def run_bench(scenarios, solver_names, horizons=(40,), out: Path = Path("bench-o
             console.print(f"[yellow]horizon {h}: the compiled solver is N = {sizes.horizon}; "
                           f"run the scaling study (--horizon {h}) to bench it[/]")
     names = [DRIVER] + [n for n in solver_names if n != DRIVER]
+    if realtime:
+        names += [realtime_name(cap) for cap in REALTIME_CAPS_MS]
     form = Formulation(sizes)
     out.mkdir(parents=True, exist_ok=True)
     records: list[dict] = []
     closed: dict = {}
     with Progress(console=console, transient=True) as bar:
+        builds: dict = {}
         for sc in scenarios:
-            solvers = {n: make_solver(n, sizes) for n in names}
+            solvers = {n: _solver(n, sizes) for n in names}
+            builds.update({n: sv for n, sv in solvers.items() if hasattr(sv, "build_s")})
             steps = int(np.ceil(sc.goal.time_limit / sizes.dt))
             task = bar.add_task(f"paired {sc.name}", total=steps)
             recs, metrics = paired_run(sc, solvers, form, progress=lambda: bar.advance(task))
             bar.update(task, completed=steps)
             records += recs
             closed[(sc.name, DRIVER)] = metrics
-            if closed_loop:
-                for n in names[1:]:
+            if closed_loop:  # the best-configured baselines only
+                for n in [n for n in names[1:] if not n.endswith("-full") and not n.startswith("panoc-rt")]:
                     task = bar.add_task(f"closed loop {sc.name} / {n}", total=sc.goal.time_limit)
                     run = simulate(sc, solver=n, config=MpcConfig(sizes=sizes),
                                   progress=lambda t, total, task=task: bar.update(task, completed=t))
                     closed[(sc.name, n)] = compute_metrics(run)
                     bar.update(task, completed=sc.goal.time_limit)
     summary = summarize(records, names)
+    prov["baseline_builds_s"] = {n: {tag: round(sec, 2) for tag, sec in getattr(sv, "build_s", {}).items()}
+                                 for n, sv in builds.items()}
     doc = {"provenance": prov, "summary": summary,
            "closed_loop": [{"scenario": s, "solver": n, **m} for (s, n), m in closed.items()],
            "steps": records}

@@ -114,7 +114,7 @@ def cmd_bench(args) -> int:
         return 0
     solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
     return run_bench(scenarios, solvers, horizons=args.horizon, out=Path(args.out),
-                     closed_loop=not args.no_closed_loop)
+                     closed_loop=not args.no_closed_loop, realtime=not args.no_realtime)
 
 
 def cmd_table(args) -> int:
@@ -221,6 +221,7 @@ REALTIME_HELP = ("cap each PANOC solve at the real-time budget (wall clock): the
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .bench import DEFAULT_SOLVERS
     from .solvers import SOLVER_NAMES
 
     ap = argparse.ArgumentParser(prog="autoberth", description="Dock a boat by itself.")
@@ -234,13 +235,16 @@ def build_parser() -> argparse.ArgumentParser:
     d.set_defaults(func=cmd_dock)
     b = sub.add_parser("bench", help="paired solver benchmark on the same problems")
     b.add_argument("scenarios", nargs="+", help="scenario TOML files")
-    b.add_argument("--solvers", default="panoc,ipopt-ss,ipopt-ms,fatrop")
+    b.add_argument("--solvers", default=",".join(DEFAULT_SOLVERS),
+                   help=f"comma-separated, from {', '.join(SOLVER_NAMES)} (default: %(default)s)")
     b.add_argument("--horizon", type=int, nargs="+", default=[40],
                    help="horizon lengths N; other than 40 runs the scaling study (one solver built per size)")
     b.add_argument("--static-slots", type=int, nargs="+", default=[16],
                    help="static-obstacle slot counts; other than 16 runs the scaling study")
     b.add_argument("--out", default="bench-out")
     b.add_argument("--no-closed-loop", action="store_true", help="skip the closed loops driven by each baseline")
+    b.add_argument("--no-realtime", action="store_true",
+                   help="skip the real-time rows (PANOC with its 4.5 ms and 10 ms wall-clock caps)")
     b.set_defaults(func=cmd_bench)
     tb = sub.add_parser("table", help="dock several scenarios and print one markdown table")
     tb.add_argument("scenarios", nargs="+")

@@ -137,18 +137,20 @@ class PlanKeeper:
 
     def _choose(self, p, outcome: SolveOutcome, shifted, nu_prev) -> str | None:
         """Set the plan from the outcome; return the fallback taken, if any."""
-        if self._usable(outcome.nu) and np.isfinite(outcome.cost):
+        usable = self._usable(outcome.nu) and np.isfinite(outcome.cost)
+        if usable:
             plan, fallback = np.clip(outcome.nu, self.nu_min, self.nu_max), None
             if shifted is not None and not outcome.converged:
                 # a capped or unlucky solve can end far above its warm start: keep the better
                 try:
                     worse = self._judge(p, shifted) < self._judge(p, plan)
-                except Exception:  # cannot judge: trust neither more than the solve
-                    worse = False
+                except Exception:  # the cost cannot be evaluated: the step has failed
+                    worse, usable = False, False
                 if worse:
                     plan, fallback = shifted, "kept_warm_start"
-            self.plan, self.plan_age = plan, 0
-            return fallback
+            if usable:
+                self.plan, self.plan_age = plan, 0
+                return fallback
         self.failures += 1
         if shifted is not None:
             self.plan, self.plan_age = shifted, self.plan_age + 1

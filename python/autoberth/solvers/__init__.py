@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from .base import SolveOutcome, Solver, Status
+from .casadi_nlp import _FULL as BASELINE_CLASSES
 from .casadi_nlp import BASELINES
 from .panoc import PanocSettings, PanocSolver
 
@@ -33,20 +34,22 @@ def _panoc(backend: str) -> Callable[..., Solver]:
     return factory
 
 
-def _baseline(cls) -> Callable[..., Solver]:
-    return lambda sizes, realtime: cls(sizes)
+def _baseline(name: str) -> Callable[..., Solver]:
+    from .casadi_nlp import make
+
+    return lambda sizes, realtime: make(name, sizes)
 
 
-_DESCRIPTIONS = {
-    "native": "PANOC (Rust), hand-written cost and exact adjoint gradient",
-    "casadi": "PANOC (Rust) on the C code opengen generated from the same formulation",
-}
+def _baseline_description(name: str) -> str:
+    full = name.endswith("-full")
+    what = BASELINE_CLASSES[name.removesuffix("-full")].description
+    return what + (", every slot of the full layout" if full else ", sized to the slots switched on")
+
 
 REGISTRY: dict[str, SolverInfo] = {
-    **{name: SolverInfo(name, _DESCRIPTIONS[backend], _panoc(backend))
+    **{name: SolverInfo(name, PanocSolver.DESCRIPTIONS[backend], _panoc(backend))
        for backend, name in PanocSolver.NAMES.items()},
-    **{name: SolverInfo(name, (cls.__doc__ or name).strip().splitlines()[0], _baseline(cls))
-       for name, cls in BASELINES.items()},
+    **{name: SolverInfo(name, _baseline_description(name), _baseline(name)) for name in BASELINES},
 }
 SOLVER_NAMES: tuple[str, ...] = tuple(REGISTRY)
 

@@ -58,11 +58,12 @@ tried on the unexpanded MX graph (gcc -O2): it made the evaluations only ~3x fas
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import casadi as cs
 import numpy as np
 
-from ..ocp import NU, NX, Formulation, Sizes
+from ..ocp import BOUNDARY, MOVING, NU, NX, STATIC, Formulation, ParamLayout, Sizes
 from .base import SolveOutcome, Status
 
 NXB = NX + NU  # augmented state xbar = (eta, nu_prev)
@@ -279,6 +280,7 @@ class IpoptSingleShooting(_WarmIpopt):
     """
 
     name = "ipopt-ss"
+    description = "IPOPT, single shooting, exact Hessian"
     stage_x, stage_g = NU, 0
 
     def __init__(self, sizes: Sizes | None = None, *, tol: float = 1e-6, max_iter: int = 500,
@@ -372,6 +374,7 @@ class IpoptMultipleShooting(_WarmIpopt):
     """IPOPT on the multiple-shooting NLP, warm-started primal (rollout) and dual."""
 
     name = "ipopt-ms"
+    description = "IPOPT, multiple shooting, warm-started primal and dual"
     stage_x, stage_g = _Stagewise.STAGE, NXB
 
     def __init__(self, sizes: Sizes | None = None, *, tol: float = 1e-6, max_iter: int = 500,
@@ -401,6 +404,7 @@ class FatropMultipleShooting(_CasadiBaseline):
     """
 
     name = "fatrop"
+    description = "fatrop, multiple shooting, structure detected"
 
     def __init__(self, sizes: Sizes | None = None, *, tol: float = 1e-6, max_iter: int = 500,
                  mu_init: float = 1e-2, fatrop: dict | None = None):
@@ -430,15 +434,104 @@ class FatropMultipleShooting(_CasadiBaseline):
         return self._outcome(nu, p, _fatrop_status(stats), stats.get("iter_count", 0), wall, cpu)
 
 
-BASELINES = {cls.name: cls for cls in (IpoptSingleShooting, IpoptMultipleShooting,
-                                       FatropMultipleShooting)}
+# ------------------------------------------------------------------------------------------
+# Sized to the slots that are switched on
+# ------------------------------------------------------------------------------------------
+
+def _round_up(n: int, cap: int) -> int:
+    """The next power of two >= n (at least 1, at most cap): few sizes, so few NLPs to build."""
+    k = 1
+    while k < n:
+        k *= 2
+    return min(k, cap)
+
+
+class SlotSized:
+    """A baseline on the NLP sized to the slots switched on at each step.
+
+    The full-layout NLP evaluates every static, moving and boundary slot at every stage,
+    switched on or not; a user who picks IPOPT sizes the problem to the obstacles present. So
+    the parameter vector is repacked into a layout with the live rows only (counts rounded up to
+    powers of two, so that a handful of NLPs serve a whole run) and solved by the baseline built
+    for that layout, from the same ``ocp`` pieces. Off rows contribute exactly zero, so both
+    layouts have the same cost; the outcome's cost is judged on the full layout.
+
+    The multipliers do not depend on the slot counts (the constraints are the dynamics and the
+    box), so a dual warm start carries over when the size changes between steps.
+    """
+
+    def __init__(self, cls, sizes: Sizes | None = None, **options):
+        self.cls, self.options = cls, options
+        self.name = cls.name
+        self.form = Formulation(Sizes() if sizes is None else sizes)
+        self.sizes, self.layout = self.form.sizes, self.form.layout
+        self._judge = self.form.cost_function
+        self._solvers: dict[Sizes, _CasadiBaseline] = {}
+        self._last: _CasadiBaseline | None = None
+        self.build_s: dict[str, float] = {}  # construction time per size tag
+
+    def compact(self, p: np.ndarray) -> tuple[Sizes, np.ndarray]:
+        """The sizes of the live rows and p repacked into their layout."""
+        parts = self.layout.unpack(p)
+        live = {name: parts[name][parts[name][:, enc.offset("on")] != 0]
+                for name, enc in (("boundary", BOUNDARY), ("static", STATIC), ("moving", MOVING))}
+        full = self.sizes
+        small = Sizes(horizon=full.horizon, dt=full.dt, n_path=full.n_path,
+                      n_static=_round_up(len(live["static"]), full.n_static),
+                      n_moving=_round_up(len(live["moving"]), full.n_moving),
+                      n_boundary=_round_up(len(live["boundary"]), full.n_boundary))
+        lay = ParamLayout(small)
+        blocks = {k: v for k, v in parts.items() if k not in live}
+        for name, rows in live.items():
+            block = lay.empty(name)
+            block[: len(rows)] = rows
+            blocks[name] = block
+        return small, lay.pack(**blocks)
+
+    def _solver(self, sizes: Sizes) -> _CasadiBaseline:
+        solver = self._solvers.get(sizes)
+        if solver is None:
+            t0 = time.perf_counter()
+            solver = self._solvers[sizes] = self.cls(sizes, **self.options)
+            self.build_s[sizes.tag()] = time.perf_counter() - t0
+        return solver
+
+    def solve(self, p: np.ndarray, nu_warm: np.ndarray) -> SolveOutcome:
+        p = self.layout.check(p, self.name)
+        sizes, small = self.compact(p)
+        solver = self._solver(sizes)
+        last = self._last
+        if last is not None and last is not solver and hasattr(last, "_lam_x"):
+            solver._lam_x, solver._lam_g, solver._last_nu = last._lam_x, last._lam_g, last._last_nu
+        self._last = solver
+        out = solver.solve(small, nu_warm)
+        try:
+            cost = float(self._judge(np.asarray(out.nu, float).ravel(), p))
+        except Exception:  # noqa: BLE001 - judging must not crash a solve
+            cost = float("nan")
+        return replace(out, cost=cost)
+
+    @property
+    def last_stats(self) -> dict:
+        return {} if self._last is None else self._last.last_stats
+
+
+_FULL = {cls.name: cls for cls in (IpoptSingleShooting, IpoptMultipleShooting, FatropMultipleShooting)}
+#: name -> factory(sizes, **options): each baseline at its best (sized to the live slots), and
+#: the same on the full layout ("-full"), for the comparison with and without dead slots
+BASELINES = {
+    **{name: (lambda sizes=None, _c=cls, **o: SlotSized(_c, sizes, **o)) for name, cls in _FULL.items()},
+    **{f"{name}-full": cls for name, cls in _FULL.items()},
+}
 
 
 def make(name: str, sizes: Sizes | None = None, **options):
     """A CasADi baseline by name (a key of ``BASELINES``); options go to its class."""
     try:
-        cls = BASELINES[name]
+        factory = BASELINES[name]
     except KeyError:
         raise ValueError(f"unknown CasADi baseline {name!r}; choose one of "
                          f"{', '.join(BASELINES)}") from None
-    return cls(sizes, **options)
+    solver = factory(sizes, **options)
+    solver.name = name
+    return solver

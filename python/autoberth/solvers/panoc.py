@@ -105,6 +105,10 @@ class PanocSolver:
 
     #: backend -> solver name (the registry's names for PANOC)
     NAMES: ClassVar[dict[str, str]] = {"native": "panoc", "casadi": "panoc-casadi"}
+    DESCRIPTIONS: ClassVar[dict[str, str]] = {
+        "native": "PANOC (Rust), hand-written cost and exact adjoint gradient",
+        "casadi": "PANOC (Rust) on the C code opengen generated from the same formulation",
+    }
 
     def __init__(self, sizes: Sizes | None = None, *, backend: str = "native",
                  settings: PanocSettings | None = None, **overrides):
