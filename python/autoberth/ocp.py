@@ -484,10 +484,9 @@ class Formulation:
         """``scale`` for a caller that has already checked u ((N, 3), finite) and p (the
         layout, finite, nu_min < nu_max): no second validation on the solver's hot path."""
         lay = self.layout
-        lo1, hi1 = p[lay["nu_min"]], p[lay["nu_max"]]
-        lo = np.tile(lo1, self.sizes.horizon)
-        span = np.tile(hi1 - lo1, self.sizes.horizon)
-        return np.clip((u.ravel() - lo) / span, 0.0, 1.0)
+        lo = p[lay["nu_min"]]
+        z = (np.reshape(u, (-1, NU)) - lo) / (p[lay["nu_max"]] - lo)
+        return np.clip(z, 0.0, 1.0, out=z).ravel()
 
     def rollout(self, u, p):
         """Poses (N+1, 3) reached by U from eta0 (numpy in, numpy out)."""

@@ -20,6 +20,8 @@ pub use layout::*;
 pub const NZ: usize = 3 * HORIZON;
 
 const TAU: [f64; 4] = [0.0, 0.5 * DT, 0.5 * DT, DT];
+/// m: a static slot is pruned only when the rollout's box is this far outside one of its edges.
+const PRUNE_MARGIN: f64 = 1e-6;
 const RK_W: [f64; 4] = [1.0, 2.0, 2.0, 1.0];
 
 /// Per-call data decoded once from p.
@@ -80,6 +82,66 @@ impl<'a> Params<'a> {
             mov_on,
             static_on,
             boundary_on,
+        }
+    }
+
+    /// Switch off, for this call, every term that no reference point of the rollout can reach,
+    /// judged on the bounding box of the hull centres grown by the reference offset (with a
+    /// margin that rounding cannot undo): a static slot when the box lies wholly outside one of
+    /// its edges, a boundary row when the box lies wholly inside it, a moving slot when the box
+    /// is farther from the ellipse's track than its larger semi-axis. Each such term is exactly
+    /// zero at every stage, so the cost and the gradient are unchanged, bit for bit.
+    fn prune(&mut self, etas: &[[f64; 3]]) {
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        for e in etas {
+            x0 = x0.min(e[0]);
+            x1 = x1.max(e[0]);
+            y0 = y0.min(e[1]);
+            y1 = y1.max(e[1]);
+        }
+        let r = self.off.abs();
+        let corners = [(x0 - r, y0 - r), (x1 + r, y0 - r), (x1 + r, y1 + r), (x0 - r, y1 + r)];
+        if !corners.iter().all(|&(x, y)| x.is_finite() && y.is_finite()) {
+            return;
+        }
+        for n in 0..N_STATIC {
+            if !self.static_on[n] {
+                continue;
+            }
+            let s = &self.p[OFF_STATIC + n * STATIC_WIDTH..OFF_STATIC + (n + 1) * STATIC_WIDTH];
+            for m in 0..HALFSPACES_PER_OBSTACLE {
+                let o = STATIC_HALFSPACES + m * HALFSPACE_WIDTH;
+                let (ax, ay, b) = (s[o + HALFSPACE_NORMAL], s[o + HALFSPACE_NORMAL + 1], s[o + HALFSPACE_OFFSET]);
+                if corners.iter().all(|&(x, y)| b - ax * x - ay * y <= -PRUNE_MARGIN) {
+                    self.static_on[n] = false;
+                    break;
+                }
+            }
+        }
+        for m in 0..N_BOUNDARY {
+            if self.boundary_on[m] {
+                let row = &self.p[OFF_BOUNDARY + m * BOUNDARY_WIDTH..];
+                let (ax, ay, b) = (row[BOUNDARY_NORMAL], row[BOUNDARY_NORMAL + 1], row[BOUNDARY_OFFSET]);
+                if corners.iter().all(|&(x, y)| ax * x + ay * y - b <= -PRUNE_MARGIN) {
+                    self.boundary_on[m] = false;
+                }
+            }
+        }
+        let t_end = HORIZON as f64 * DT;
+        for n in 0..N_MOVING {
+            if self.mov_on[n] {
+                let s = &self.p[OFF_MOVING + n * MOVING_WIDTH..];
+                let reach = s[MOVING_SEMI_AXES].abs().max(s[MOVING_SEMI_AXES + 1].abs()) + PRUNE_MARGIN;
+                let (cx, cy) = (s[MOVING_CENTER], s[MOVING_CENTER + 1]);
+                let (ex, ey) = (cx + t_end * s[MOVING_VELOCITY], cy + t_end * s[MOVING_VELOCITY + 1]);
+                let (bx0, bx1) = (cx.min(ex) - reach, cx.max(ex) + reach);
+                let (by0, by1) = (cy.min(ey) - reach, cy.max(ey) + reach);
+                let (x0, y0) = corners[0];
+                let (x1, y1) = corners[2];
+                if bx1 < x0 || bx0 > x1 || by1 < y0 || by0 > y1 {
+                    self.mov_on[n] = false;
+                }
+            }
         }
     }
 
@@ -349,38 +411,46 @@ fn nu_prev(p: &[f64]) -> [f64; 3] {
     [p[OFF_NU_PREV], p[OFF_NU_PREV + 1], p[OFF_NU_PREV + 2]]
 }
 
+/// The rollout of z: the poses eta_0..eta_N and the controls nu_0..nu_{N-1}.
+fn rollout(pr: &Params, z: &[f64]) -> ([[f64; 3]; HORIZON + 1], [[f64; 3]; HORIZON]) {
+    let mut etas = [[0.0; 3]; HORIZON + 1];
+    let mut nus = [[0.0; 3]; HORIZON];
+    etas[0] = eta0(pr.p);
+    for k in 0..HORIZON {
+        nus[k] = pr.nu(z, k);
+        etas[k + 1] = step(&etas[k], &nus[k]);
+    }
+    (etas, nus)
+}
+
 /// J(z, p).
 pub fn cost(z: &[f64], p: &[f64]) -> f64 {
-    let pr = Params::new(p);
-    let mut eta = eta0(p);
+    let mut pr = Params::new(p);
+    let (etas, nus) = rollout(&pr, z);
+    pr.prune(&etas[1..]);
     let mut prev = nu_prev(p);
     let mut j = 0.0;
     for k in 0..HORIZON {
-        let nu = pr.nu(z, k);
-        j += control_cost(&pr, &nu, &prev, None);
-        eta = step(&eta, &nu);
-        j += state_cost(&pr, &eta, k + 1, None);
-        prev = nu;
+        j += control_cost(&pr, &nus[k], &prev, None);
+        j += state_cost(&pr, &etas[k + 1], k + 1, None);
+        prev = nus[k];
     }
-    j + terminal_cost(&pr, &eta, None)
+    j + terminal_cost(&pr, &etas[HORIZON], None)
 }
 
 /// J(z, p) and dJ/dz (into `grad`), by one forward rollout and one adjoint sweep.
 pub fn cost_and_gradient(z: &[f64], p: &[f64], grad: &mut [f64]) -> f64 {
-    let pr = Params::new(p);
-    let mut etas = [[0.0; 3]; HORIZON + 1];
-    let mut nus = [[0.0; 3]; HORIZON];
+    let mut pr = Params::new(p);
+    let (etas, nus) = rollout(&pr, z);
+    pr.prune(&etas[1..]);
     let mut g_eta = [[0.0; 3]; HORIZON + 1]; // partial dJ/d eta_k of the stage terms
     let mut g_nu = [[0.0; 3]; HORIZON + 1]; // partial dJ/d nu_k (index k+1; slot 0 is nu_prev)
-    etas[0] = eta0(p);
     let mut j = 0.0;
     let mut prev = nu_prev(p);
     for k in 0..HORIZON {
-        let nu = pr.nu(z, k);
-        nus[k] = nu;
+        let nu = nus[k];
         let (head, tail) = g_nu.split_at_mut(k + 1);
         j += control_cost(&pr, &nu, &prev, Some((&mut tail[0], &mut head[k])));
-        etas[k + 1] = step(&etas[k], &nu);
         j += state_cost(&pr, &etas[k + 1], k + 1, Some(&mut g_eta[k + 1]));
         prev = nu;
     }
