@@ -39,7 +39,7 @@ PYEOF
   [ -f rust/autoberth-solver/Cargo.lock ] && cargo_flags+=(--locked)
   VIRTUAL_ENV="$PWD/$VENV" PATH="$PWD/$VENV/bin:$PATH" \
     "$VENV/bin/maturin" develop --release --quiet "${cargo_flags[@]}" 2>&1 \
-    | grep -vE '^(warning: icasadi|Requirement already satisfied|📦|🔗|🐍|💻|✏️|🛠)' >&2 || true
+    | grep -vE "^(warning: icasadi|Requirement already satisfied|📦|🔗|🐍|💻|✏️|🛠|🍹|📡)" >&2 || true
   "$VENV/bin/python" -c "import autoberth._solver as s; assert s.build_profile() == 'release', s.build_profile()" \
     || { log "the solver extension did not build"; exit 1; }
   log "set-up done in $((SECONDS - t0)) s"

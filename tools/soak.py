@@ -402,6 +402,7 @@ def soak(solves: int, dockings: int, rounds: int = 100, window: int = 10, log=pr
     window = max(1, min(window, rounds))
     solver = make_solver("panoc")
     problems = []
+    start = memory_kb()
     t0 = time.perf_counter()
     warm_docked = {}
     for name in SHIPPED:  # warm-up: one docking of each, recording its problems
@@ -422,6 +423,7 @@ def soak(solves: int, dockings: int, rounds: int = 100, window: int = 10, log=pr
         f"RSS {warm['VmRSS'] / 1024:.1f} MB, peak {warm['VmHWM'] / 1024:.1f} MB")
 
     statuses = Counter()
+    slowest: list[tuple[float, int, str, int]] = []  # (ms, problem index, status, iterations)
     bad_solves = 0
     docked = Counter()
     not_docked: list[str] = []
@@ -431,9 +433,14 @@ def soak(solves: int, dockings: int, rounds: int = 100, window: int = 10, log=pr
     for r in range(rounds):
         n_s = solves * (r + 1) // rounds - solves * r // rounds
         for _ in range(n_s):
-            p, w = problems[k_solve % len(problems)]
+            i = k_solve % len(problems)
+            p, w = problems[i]
+            c0 = time.perf_counter()
             out = solver.solve(p, w)
-            statuses[out.status] += 1
+            ms = (time.perf_counter() - c0) * 1000.0
+            if len(slowest) < 5 or ms > slowest[-1][0]:
+                slowest = sorted(slowest + [(ms, i, str(out.status), int(out.iterations))], reverse=True)[:5]
+            statuses[str(out.status)] += 1
             if not (out.finite and out.nu.shape == w.shape):
                 bad_solves += 1
             k_solve += 1
@@ -461,7 +468,10 @@ def soak(solves: int, dockings: int, rounds: int = 100, window: int = 10, log=pr
     return {
         "solves": k_solve, "dockings": k_dock, "statuses": dict(statuses), "bad_solves": bad_solves,
         "docked": dict(docked), "not_docked": not_docked, "warmup_docked": warm_docked,
+        "rss_start_kb": start["VmRSS"],
         "rss_after_warmup_kb": warm["VmRSS"], "peak_after_warmup_kb": warm["VmHWM"],
+        "slowest_solves": [{"ms": round(ms, 3), "problem": i, "status": st, "iterations": it}
+                           for ms, i, st, it in slowest],
         "rss_end_kb": end["VmRSS"], "first_window_peak_kb": first["peak_kb"],
         "last_window_peak_kb": last["peak_kb"], "max_window_peak_kb": max(w["peak_kb"] for w in windows),
         "peak_growth_kb": growth, "peak_reset_supported": peak_reset, "windows": windows,
@@ -479,7 +489,8 @@ def main(argv=None) -> int:
     ap.add_argument("--solves", type=int, default=100_000)
     ap.add_argument("--dockings", type=int, default=100)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--json", type=Path, help="also write the figures to this file")
+    ap.add_argument("--json", type=Path, default=Path("soak-summary.json"),
+                    help="the summary of the figures (default: %(default)s)")
     args = ap.parse_args(argv)
     figures: dict = {}
     ok = True
@@ -508,11 +519,13 @@ def main(argv=None) -> int:
         print(f"soak: {s['solves']} solves and {s['dockings']} dockings in {s['seconds']} s; "
               f"statuses {s['statuses']}; {s['bad_solves']} unusable solves; docked {s['docked']}"
               + (f"; NOT docked {s['not_docked']}" if s["not_docked"] else ""))
-        print(f"  RSS after warm-up {s['rss_after_warmup_kb'] / 1024:.1f} MB, at the end "
+        print(f"  RSS at start {s['rss_start_kb'] / 1024:.1f} MB, after warm-up "
+              f"{s['rss_after_warmup_kb'] / 1024:.1f} MB, at the end "
               f"{s['rss_end_kb'] / 1024:.1f} MB; peak: first window "
               f"{s['first_window_peak_kb'] / 1024:.1f} MB, last window "
               f"{s['last_window_peak_kb'] / 1024:.1f} MB, growth {s['peak_growth_kb'] / 1024:+.1f} MB "
               f"(allowed {RSS_SLACK_KB / 1024:.0f} MB): {'OK' if s['rss_ok'] else 'GREW'}")
+        print(f"  slowest solves: {s['slowest_solves']}")
         ok &= s["rss_ok"] and s["bad_solves"] == 0 and not s["not_docked"]
     if args.json:
         args.json.write_text(json.dumps(figures, indent=2) + "\n")
