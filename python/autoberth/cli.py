@@ -216,6 +216,44 @@ def cmd_plan(args) -> int:
     return 0
 
 
+def cmd_suite(args) -> int:
+    """Dock every scenario of PATH (and random variants), locally or on a Dask cluster; write
+    suite.csv, suite.md, summary.json, report.html and each run's outputs (docs/suite.md)."""
+    from . import suite
+
+    _check_solver(args.solver, "--solver")
+    for flag, value, bad, need in (("--random", args.random, args.random < 0, ">= 0"),
+                                   ("--seed", args.seed, args.seed < 0, ">= 0"),
+                                   ("--workers", args.workers, args.workers is not None and args.workers < 1, ">= 1"),
+                                   ("--timeout", args.timeout, not args.timeout > 0, "> 0")):
+        if bad:
+            raise CliError(f"{flag}: must be {need}, got {value:g}")
+    try:
+        scenarios, errors = suite.collect(args.paths)
+        client = suite.connect(args.scheduler) if args.scheduler else None
+    except suite.SuiteError as exc:
+        raise CliError(str(exc)) from None
+    try:
+        out = _out_dir(args.out)
+        for _, message in errors:
+            print(f"autoberth: warning: skipped {message}", file=sys.stderr)
+        result = suite.run_suite(scenarios, out, errors=errors, random=args.random, seed=args.seed,
+                                 workers=args.workers, client=client, solver=args.solver,
+                                 timeout=args.timeout, progress=True)
+    except suite.SuiteError as exc:
+        raise CliError(str(exc)) from None
+    finally:
+        if client is not None:
+            client.close()
+    s = result.summary
+    print(f"suite: {s['runs']} run{'s' * (s['runs'] != 1)}, {s['ok']} docked without contact "
+          f"({100 * s['success_rate']:.1f} %), {s['failed']} failed; mean score {s['score_mean']:.1f}; "
+          f"{result.wall_s:.1f} s; outputs in {args.out}")
+    for row in result.failed:
+        print(f"  {row['run']}: {row['failure']}", file=sys.stderr)
+    return EXIT_NOT_DOCKED if result.failed else 0
+
+
 REALTIME_HELP = ("cap each PANOC solve at the real-time budget (wall clock): the run then depends on "
                  "the machine's load; off by default, so runs are reproducible")
 
@@ -251,6 +289,19 @@ def build_parser() -> argparse.ArgumentParser:
     tb.add_argument("--solver", default="panoc", help=f"one of {', '.join(SOLVER_NAMES)} (default panoc)")
     tb.add_argument("--realtime", action="store_true", help=REALTIME_HELP)
     tb.set_defaults(func=cmd_table)
+    su = sub.add_parser("suite", help="a benchmark of harbors: dock many scenarios and random variants")
+    su.add_argument("paths", nargs="*", default=["scenarios/"], metavar="PATH",
+                    help="scenario files or folders of them (*.toml, recursively; default: scenarios/)")
+    su.add_argument("--random", type=int, default=0, metavar="K", help="K random start poses per scenario")
+    su.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the random variants (default 0)")
+    su.add_argument("--workers", type=int, default=None, metavar="N", help="local worker processes (default: CPUs)")
+    su.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="run on the Dask cluster of this scheduler (tcp://HOST:PORT) instead")
+    su.add_argument("--out", default="suite-out", help="output folder (default: suite-out)")
+    su.add_argument("--solver", default="panoc", help=f"one of {', '.join(SOLVER_NAMES)} (default panoc)")
+    su.add_argument("--timeout", type=float, default=600.0, metavar="S",
+                    help="wall-clock seconds per run before it counts as failed (default 600)")
+    su.set_defaults(func=cmd_suite)
     p = sub.add_parser("plan", help="print the planned path of a scenario")
     p.add_argument("scenario")
     p.set_defaults(func=cmd_plan)
