@@ -209,12 +209,13 @@ def summarize(records: list[dict], names: list[str]) -> dict:
     return summary
 
 
-def cost_gaps(records: list[dict], name: str) -> np.ndarray:
-    """Relative gaps (J_panoc - J_other) / max(|J_other|, 1e-9), step by step."""
+def cost_gaps(records: list[dict], name: str, min_cost: float = 0.0) -> np.ndarray:
+    """Relative gaps (J_panoc - J_other) / max(|J_other|, 1e-9), step by step, on the steps whose
+    baseline cost is at least ``min_cost``."""
     out = []
     for rec in records:
         s, d = rec["solvers"].get(name), rec["solvers"].get(DRIVER)
-        if s and d and s["cost"] is not None and d["cost"] is not None:
+        if s and d and s["cost"] is not None and d["cost"] is not None and abs(s["cost"]) >= min_cost:
             out.append((d["cost"] - s["cost"]) / max(abs(s["cost"]), 1e-9))
     return np.asarray(out)
 
@@ -265,12 +266,14 @@ def _markdown(prov: dict, summary: dict, closed: dict, names: list[str], records
             lines.append(f"| {n.removeprefix('panoc-rt')} ms | {bind} of {len(records)} "
                          f"({bind / max(len(records), 1):.1%}) | {np.mean(ok):.1%} ({len(ok)}) | "
                          f"{np.percentile(g, 95):.1e} / {np.max(g):.1e} |")
-    lines += ["", "## Cost gaps (PANOC minus baseline, relative)", "",
+    lines += ["", "## Cost gaps, (J_panoc − J_baseline) / |J_baseline|, on the steps whose cost is ≥ 1e-3", "",
+              "(Negative: PANOC's plan is better. Below 1e-3 both solvers sit at their own tolerances "
+              "and relative gaps mean nothing.)", "",
               "| baseline | p5 | median | p95 | p99 | max |", "|---|---|---|---|---|---|"]
     for n in names:
         if n == DRIVER or n.startswith("panoc-rt"):
             continue
-        g = cost_gaps(records, n)
+        g = cost_gaps(records, n, ABS_SLACK)
         if g.size:
             lines.append(f"| {n} | {np.percentile(g, 5):.2e} | {np.median(g):.2e} | "
                          f"{np.percentile(g, 95):.2e} | {np.percentile(g, 99):.2e} | {np.max(g):.2e} |")

@@ -166,11 +166,12 @@ fn stage_trig(psi: f64, r: f64) -> [(f64, f64); 4] {
     [(s0, c0), (s2, c2), (s2, c2), (s4, c4)]
 }
 
-/// RK4 step of eta_dot = R(psi) nu with nu held; psi advances exactly by r * tau.
+/// RK4 step of eta_dot = R(psi) nu with nu held; psi advances exactly by r * tau. `trig` is
+/// `stage_trig(eta[2], nu[2])`.
 #[inline]
-fn step(eta: &[f64; 3], nu: &[f64; 3]) -> [f64; 3] {
+fn step(eta: &[f64; 3], nu: &[f64; 3], trig: &[(f64, f64); 4]) -> [f64; 3] {
     let (mut dx, mut dy) = (0.0, 0.0);
-    for (i, &(s, c)) in stage_trig(eta[2], nu[2]).iter().enumerate() {
+    for (i, &(s, c)) in trig.iter().enumerate() {
         dx += RK_W[i] * (c * nu[0] - s * nu[1]);
         dy += RK_W[i] * (s * nu[0] + c * nu[1]);
     }
@@ -178,13 +179,13 @@ fn step(eta: &[f64; 3], nu: &[f64; 3]) -> [f64; 3] {
 }
 
 /// Adjoint of `step`: on entry `lam` = dJ/d eta_next; on exit `lam` = its pull-back dJ/d eta.
-/// Returns dJ/d nu.
+/// Returns dJ/d nu. `trig` is the step's `stage_trig`.
 #[inline]
-fn step_adjoint(eta: &[f64; 3], nu: &[f64; 3], lam: &mut [f64; 3]) -> [f64; 3] {
+fn step_adjoint(nu: &[f64; 3], trig: &[(f64, f64); 4], lam: &mut [f64; 3]) -> [f64; 3] {
     let (mut cu, mut su) = (0.0, 0.0); // sums of w c_i and w s_i
     let (mut dxr, mut dyr) = (0.0, 0.0); // d(dx)/dr, d(dy)/dr
     let (mut dxp, mut dyp) = (0.0, 0.0); // d(dx)/dpsi, d(dy)/dpsi
-    for (i, &(s, c)) in stage_trig(eta[2], nu[2]).iter().enumerate() {
+    for (i, &(s, c)) in trig.iter().enumerate() {
         let w = RK_W[i];
         cu += w * c;
         su += w * s;
@@ -357,10 +358,10 @@ fn cross_track(pr: &Params, q: [f64; 2], weight: f64, g: Option<&mut [f64; 2]>) 
 }
 
 /// State cost at pose eta after step k (time k dt); adds dJ/d eta into g when given.
+/// `(s, c)` is `eta[2].sin_cos()`.
 #[inline]
-fn state_cost(pr: &Params, eta: &[f64; 3], k: usize, g: Option<&mut [f64; 3]>) -> f64 {
+fn state_cost(pr: &Params, eta: &[f64; 3], (s, c): (f64, f64), k: usize, g: Option<&mut [f64; 3]>) -> f64 {
     let t = k as f64 * DT;
-    let (s, c) = eta[2].sin_cos();
     let (hx, hy) = (pr.off * c, pr.off * s);
     let pts = [[eta[0] + hx, eta[1] + hy], [eta[0], eta[1]], [eta[0] - hx, eta[1] - hy]];
     let sigma = [1.0, 0.0, -1.0];
@@ -411,37 +412,54 @@ fn nu_prev(p: &[f64]) -> [f64; 3] {
     [p[OFF_NU_PREV], p[OFF_NU_PREV + 1], p[OFF_NU_PREV + 2]]
 }
 
-/// The rollout of z: the poses eta_0..eta_N and the controls nu_0..nu_{N-1}.
-fn rollout(pr: &Params, z: &[f64]) -> ([[f64; 3]; HORIZON + 1], [[f64; 3]; HORIZON]) {
-    let mut etas = [[0.0; 3]; HORIZON + 1];
-    let mut nus = [[0.0; 3]; HORIZON];
-    etas[0] = eta0(pr.p);
+/// The rollout of z: poses eta_0..eta_N, controls nu_0..nu_{N-1}, each step's `stage_trig`,
+/// and sin_cos of every heading (`heading[k]` = `etas[k][2].sin_cos()`, the first entry of
+/// step k's trig), each computed once and shared by the state costs and the adjoint.
+struct Rollout {
+    etas: [[f64; 3]; HORIZON + 1],
+    nus: [[f64; 3]; HORIZON],
+    trig: [[(f64, f64); 4]; HORIZON],
+    heading: [(f64, f64); HORIZON + 1],
+}
+
+fn rollout(pr: &Params, z: &[f64]) -> Rollout {
+    let mut r = Rollout {
+        etas: [[0.0; 3]; HORIZON + 1],
+        nus: [[0.0; 3]; HORIZON],
+        trig: [[(0.0, 0.0); 4]; HORIZON],
+        heading: [(0.0, 0.0); HORIZON + 1],
+    };
+    r.etas[0] = eta0(pr.p);
     for k in 0..HORIZON {
-        nus[k] = pr.nu(z, k);
-        etas[k + 1] = step(&etas[k], &nus[k]);
+        r.nus[k] = pr.nu(z, k);
+        r.trig[k] = stage_trig(r.etas[k][2], r.nus[k][2]);
+        r.heading[k] = r.trig[k][0];
+        r.etas[k + 1] = step(&r.etas[k], &r.nus[k], &r.trig[k]);
     }
-    (etas, nus)
+    r.heading[HORIZON] = r.etas[HORIZON][2].sin_cos();
+    r
 }
 
 /// J(z, p).
 pub fn cost(z: &[f64], p: &[f64]) -> f64 {
     let mut pr = Params::new(p);
-    let (etas, nus) = rollout(&pr, z);
-    pr.prune(&etas[1..]);
+    let r = rollout(&pr, z);
+    pr.prune(&r.etas[1..]);
     let mut prev = nu_prev(p);
     let mut j = 0.0;
     for k in 0..HORIZON {
-        j += control_cost(&pr, &nus[k], &prev, None);
-        j += state_cost(&pr, &etas[k + 1], k + 1, None);
-        prev = nus[k];
+        j += control_cost(&pr, &r.nus[k], &prev, None);
+        j += state_cost(&pr, &r.etas[k + 1], r.heading[k + 1], k + 1, None);
+        prev = r.nus[k];
     }
-    j + terminal_cost(&pr, &etas[HORIZON], None)
+    j + terminal_cost(&pr, &r.etas[HORIZON], None)
 }
 
 /// J(z, p) and dJ/dz (into `grad`), by one forward rollout and one adjoint sweep.
 pub fn cost_and_gradient(z: &[f64], p: &[f64], grad: &mut [f64]) -> f64 {
     let mut pr = Params::new(p);
-    let (etas, nus) = rollout(&pr, z);
+    let r = rollout(&pr, z);
+    let (etas, nus) = (&r.etas, &r.nus);
     pr.prune(&etas[1..]);
     let mut g_eta = [[0.0; 3]; HORIZON + 1]; // partial dJ/d eta_k of the stage terms
     let mut g_nu = [[0.0; 3]; HORIZON + 1]; // partial dJ/d nu_k (index k+1; slot 0 is nu_prev)
@@ -451,14 +469,14 @@ pub fn cost_and_gradient(z: &[f64], p: &[f64], grad: &mut [f64]) -> f64 {
         let nu = nus[k];
         let (head, tail) = g_nu.split_at_mut(k + 1);
         j += control_cost(&pr, &nu, &prev, Some((&mut tail[0], &mut head[k])));
-        j += state_cost(&pr, &etas[k + 1], k + 1, Some(&mut g_eta[k + 1]));
+        j += state_cost(&pr, &etas[k + 1], r.heading[k + 1], k + 1, Some(&mut g_eta[k + 1]));
         prev = nu;
     }
     j += terminal_cost(&pr, &etas[HORIZON], Some(&mut g_eta[HORIZON]));
     // adjoint sweep: lam = dJ/d eta_{k+1} (total)
     let mut lam = g_eta[HORIZON];
     for k in (0..HORIZON).rev() {
-        let gn = step_adjoint(&etas[k], &nus[k], &mut lam);
+        let gn = step_adjoint(&nus[k], &r.trig[k], &mut lam);
         for i in 0..3 {
             grad[3 * k + i] = pr.span[i] * (g_nu[k + 1][i] + gn[i]);
         }
