@@ -364,7 +364,9 @@ def run_bench(scenarios, solver_names, horizons=(40,), out: Path = Path("bench-o
         builds: dict = {}
         for sc in scenarios:
             solvers = {n: _solver(n, sizes) for n in names}
-            builds.update({n: sv for n, sv in solvers.items() if hasattr(sv, "build_s")})
+            for n, sv in solvers.items():  # NLP construction time per size (each scenario builds its own)
+                for tag, sec in getattr(sv, "build_s", {}).items():
+                    builds.setdefault(n, {})[f"{sc.name}/{tag}"] = sec
             steps = int(np.ceil(sc.goal.time_limit / sizes.dt))
             task = bar.add_task(f"paired {sc.name}", total=steps)
             recs, metrics = paired_run(sc, solvers, form, progress=lambda: bar.advance(task))
@@ -379,8 +381,8 @@ def run_bench(scenarios, solver_names, horizons=(40,), out: Path = Path("bench-o
                     closed[(sc.name, n)] = compute_metrics(run)
                     bar.update(task, completed=sc.goal.time_limit)
     summary = summarize(records, names)
-    prov["baseline_builds_s"] = {n: {tag: round(sec, 2) for tag, sec in getattr(sv, "build_s", {}).items()}
-                                 for n, sv in builds.items()}
+    prov["baseline_builds_s"] = {n: {tag: round(sec, 2) for tag, sec in times.items()}
+                                 for n, times in builds.items()}
     doc = {"provenance": prov, "summary": summary,
            "closed_loop": [{"scenario": s, "solver": n, **m} for (s, n), m in closed.items()],
            "steps": records}

@@ -184,7 +184,7 @@ def solve_time_table(paired) -> list[str]:
 
     out = ["| scenario | steps with / without | solve ms with traffic, median / p95 | without | "
            "ratio median / p95 | iterations with, median / p95 | without | "
-           "stopped by the time cap, with / without |",
+           "stopped by a cap (iterations; the clock with --realtime), with / without |",
            "|---|---|---|---|---|---|---|---|"]
     groups = [(name, [w], [f]) for name, w, f in paired]
     if len(groups) > 1:
