@@ -107,26 +107,19 @@ def test_table_compares_solve_times_with_and_without_traffic():
     assert ratio.count("×") == 2
 
 
-WINDY = """name = "windy"
+OPEN_WATER = """name = "open"
 [harbor]
 boundary = [[0, 0], [90, 0], [90, 60], [0, 60]]
 [start]
 pose = [12.0, 15.0, 0.0]
 [goal]
 pose = [60.0, 30.0, 0.0]
-[environment]
+"""
+WINDY = OPEN_WATER + """[environment]
 wind = [6.0, 225.0]
 current = [0.2, -0.1]
 """
-
-FERRY_ON_START = """name = "ferry-on-start"
-[harbor]
-boundary = [[0, 0], [90, 0], [90, 60], [0, 60]]
-[start]
-pose = [12.0, 15.0, 0.0]
-[goal]
-pose = [60.0, 30.0, 0.0]
-[[traffic]]
+FERRY_ON_START = OPEN_WATER + """[[traffic]]
 name = "ferry"
 center = [16.0, 15.0]
 velocity = [0.0, 1.0]
