@@ -183,13 +183,15 @@ def test_bad_input_raises_value_error(name, solvers, p):
 def test_failed_solve_returns_error_not_raise(name, solvers, p, form, monkeypatch):
     """An exception inside the nlpsol call becomes status "error" with the warm start."""
     s = solvers[name]
+    # a slot-sized baseline solves with the baseline built for this step's live slots
+    inner = s.for_size(s.compact(p)[0]) if isinstance(s, casadi_nlp.SlotSized) else s
 
     def boom(**_):
         raise RuntimeError("Error in Function::call for 'solver' [IpoptInterface] ...")
 
     for attr in ("_cold", "_warm", "_solver"):
-        if getattr(s, attr, None) is not None:
-            monkeypatch.setattr(s, attr, boom)
+        if getattr(inner, attr, None) is not None:
+            monkeypatch.setattr(inner, attr, boom)
     warm = cruise()
     out = s.solve(p, warm)
     assert out.status == "error" and not out.converged

@@ -466,7 +466,8 @@ CASES: list[Case] = [
          "max_iterations must be at least 1, got 0"),
     Case("solver", "make_solver('nope')",
          lambda: __import__("autoberth.solvers", fromlist=["x"]).make_solver("nope"), ValueError,
-         "unknown solver 'nope'; choose one of panoc, panoc-casadi, ipopt-ss, ipopt-ms, fatrop"),
+         "unknown solver 'nope'; choose one of panoc, panoc-casadi, ipopt-ss, ipopt-ms, fatrop, "
+         "ipopt-ss-full, ipopt-ms-full, fatrop-full"),
     Case("solver", "ipopt-ms solve: NaN in eta_f", lambda: ipopt().solve(p_with(6, NAN), WARM), ValueError,
          "ipopt-ms: parameter vector is not finite in block(s) eta_f (p[6] = nan)"),
     Case("solver", "ipopt-ms solve: warm start (3, 40)", lambda: ipopt().solve(P0, WARM.T), ValueError,
@@ -514,9 +515,10 @@ CASES: list[Case] = [
     Case("cli", "bench --solvers nope", cli("bench", "good.toml", "--solvers", "nope", "--out", "b",
                                             toml=TOML_GOOD, file="good.toml"),
          None, "exit 2, one line: autoberth: --solvers: unknown solver 'nope'; choose one of panoc, "
-               "panoc-casadi, ipopt-ss, ipopt-ms, fatrop",
+               "panoc-casadi, ipopt-ss, ipopt-ms, fatrop, ipopt-ss-full, ipopt-ms-full, fatrop-full",
          check=one_line_exit_2("autoberth: --solvers: unknown solver 'nope'; choose one of panoc, "
-                               "panoc-casadi, ipopt-ss, ipopt-ms, fatrop")),
+                               "panoc-casadi, ipopt-ss, ipopt-ms, fatrop, ipopt-ss-full, ipopt-ms-full, "
+                               "fatrop-full")),
     Case("cli", "dock bad.toml with traffic semi_axes = [1e300, 1e300]",
          cli("dock", "bad.toml", "--out", "o",
              toml=TOML_GOOD + "[[traffic]]\ncenter = [70.0, 50.0]\nsemi_axes = [1e300, 1e300]\n"),

@@ -488,7 +488,8 @@ class SlotSized:
             blocks[name] = block
         return small, lay.pack(**blocks)
 
-    def _solver(self, sizes: Sizes) -> _CasadiBaseline:
+    def for_size(self, sizes: Sizes) -> _CasadiBaseline:
+        """The baseline built for ``sizes`` (built on first use, then cached)."""
         solver = self._solvers.get(sizes)
         if solver is None:
             t0 = time.perf_counter()
@@ -499,7 +500,7 @@ class SlotSized:
     def solve(self, p: np.ndarray, nu_warm: np.ndarray) -> SolveOutcome:
         p = self.layout.check(p, self.name)
         sizes, small = self.compact(p)
-        solver = self._solver(sizes)
+        solver = self.for_size(sizes)
         last = self._last
         if last is not None and last is not solver and hasattr(last, "_lam_x"):
             solver._lam_x, solver._lam_g, solver._last_nu = last._lam_x, last._lam_g, last._last_nu
