@@ -7,6 +7,7 @@ import numpy as np
 
 from . import geometry
 from .scenario import Scenario
+from .world import Snapshot
 
 __all__ = ["RunResult", "docked", "run"]
 
@@ -91,7 +92,9 @@ def run(scenario: Scenario, controller, plant, world, *, record_predictions: boo
     reason, is_docked = "time limit", False
     for k in range(int(np.ceil(scenario.goal.time_limit / dt))):
         t = k * dt
-        res = controller.step(world.snapshot(t, eta, nu_prev))
+        # what the controller sees: the traffic of this row (already taken), the harbor in force
+        res = controller.step(Snapshot(t=t, eta=eta, nu=nu_prev, traffic=traffic_log[-1],
+                                       harbor=world.harbor))
         solve_ms.append(res.outcome.solve_ms)
         status.append(res.outcome.status)
         iters.append(res.outcome.iterations)

@@ -221,7 +221,7 @@ class Supervisor:
             alpha = 1.0
         psi_f = eta[2] + wrap(psi_f - eta[2])  # within pi of the heading: 2(1 - cos) and the solver agree
         transit_w = self.config.transit_psi_weight
-        w_psi = transit_w + alpha * (dict(zip(WEIGHT_NAMES, self.base_weights))["terminal_psi"] - transit_w)
+        w_psi = transit_w + alpha * (self.base_weights[WEIGHT_NAMES.index("terminal_psi")] - transit_w)
         ref_u = v.cruise_speed * float(np.clip(remaining / self.lookahead, 0.0, 1.0))
         if backing:
             ref_u = -min(ref_u, abs(v.surge[0]))
