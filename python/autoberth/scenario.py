@@ -24,6 +24,8 @@ MAX_MAGNITUDE = 1e9  # any number in a scenario file: m, m/s, s or degrees
 MAX_TIME_LIMIT = 86400.0  # s: a day of simulated time
 MAX_SPEED = 100.0  # m/s, for vessel bounds and traffic
 MAX_FILE_BYTES = 16 * 2**20  # a scenario file larger than this is not a scenario
+DEFAULT_SPEED_LIMIT = 1.54  # m/s: 3 knots, a common marina limit
+APPROACHES = ("auto", "bow", "stern")
 
 
 class ScenarioError(ValueError):
@@ -103,8 +105,20 @@ class Harbor:
     obstacles: tuple[Polygon, ...]  # each counter-clockwise
     safety_margin: float = 0.5  # m beyond the hull
     obstacle_names: tuple[str | None, ...] = ()  # optional names, same length as obstacles
+    speed_limit: float = DEFAULT_SPEED_LIMIT  # m/s over ground, never exceeded (3 knots)
+    origin: tuple[float, float] | None = None  # lat, lon (deg) of the local frame's origin
 
     def __post_init__(self) -> None:
+        _require_positive("harbor.speed_limit", self.speed_limit)
+        if self.origin is not None:
+            _require_finite("harbor.origin", self.origin)
+            if len(self.origin) != 2:
+                raise FieldError("harbor.origin", f"must be [lat, lon], got {self.origin!r}")
+            lat, lon = self.origin
+            if not (-90 < lat < 90 and -180 <= lon <= 180):
+                raise FieldError("harbor.origin", f"latitude must be in (-90, 90) and longitude in "
+                                                  f"[-180, 180] degrees, got [{lat:g}, {lon:g}]")
+            object.__setattr__(self, "origin", (float(lat), float(lon)))
         problem = geometry.check_simple_polygon(self.boundary)
         if problem is not None:
             raise FieldError("harbor.boundary", problem)
@@ -141,8 +155,16 @@ class Goal:
     position_tolerance: float = 0.25  # m
     heading_tolerance: float = float(np.deg2rad(3.0))  # rad
     time_limit: float = 600.0  # s of simulated time
+    approach: str = "auto"  # "auto" | "bow" | "stern": which end enters the berth first
+    settle_time: float = 5.0  # s at rest inside the tolerances before the run counts as docked
 
     def __post_init__(self) -> None:
+        if self.approach not in APPROACHES:
+            raise FieldError("goal.approach", f"must be one of {', '.join(map(repr, APPROACHES))}, "
+                                              f"got {self.approach!r}")
+        _require_finite("Goal.settle_time", (self.settle_time,))
+        if not 0 <= self.settle_time <= 600:
+            raise FieldError("goal.settle_time", f"must be between 0 and 600 s, got {self.settle_time:g}")
         _require_finite("Goal.pose", self.pose)
         if len(self.pose) != 3:
             raise ValueError(f"Goal.pose must be 3 numbers, got {len(self.pose)}")
@@ -221,8 +243,15 @@ class Event:
 class Environment:
     current: tuple[float, float] = (0.0, 0.0)  # m/s, world frame
     wind: tuple[float, float] = (0.0, 0.0)  # speed m/s, direction FROM in rad (compass)
+    gusts: bool = False  # NORSOK gust spectrum on top of the mean wind
+    seed: int = 0  # seeds the gusts (and sensor noise)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.gusts, bool):
+            raise FieldError("environment.gusts", f"must be true or false, got {self.gusts!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) \
+                or not 0 <= self.seed < 2**63:
+            raise FieldError("environment.seed", f"must be an integer >= 0, got {self.seed!r}")
         _require_finite("Environment.current", self.current)
         _require_finite("Environment.wind", self.wind)
         if self.wind[0] < 0:
@@ -235,6 +264,32 @@ class Environment:
 
 
 @dataclass(frozen=True)
+class Sensors:
+    """What the boat's sensors add to the true state (used by the dynamic and CAN plants)."""
+
+    position_noise: float = 0.0  # m, standard deviation of each GNSS position coordinate
+    heading_noise: float = 0.0  # rad, standard deviation of the heading
+    latency: float = 0.0  # s between a measurement and the controller seeing it
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for key in ("position_noise", "heading_noise", "latency"):
+            x = getattr(self, key)
+            _require_finite(f"sensors.{key}", (x,))
+            if x < 0:
+                raise FieldError(f"sensors.{key}", f"must be >= 0, got {x:g}")
+        if self.latency > 2.0:
+            raise FieldError("sensors.latency", f"must be at most 2 s, got {self.latency:g}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) \
+                or not 0 <= self.seed < 2**63:
+            raise FieldError("sensors.seed", f"must be an integer >= 0, got {self.seed!r}")
+
+    @property
+    def ideal(self) -> bool:
+        return self.position_noise == 0 and self.heading_noise == 0 and self.latency == 0
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     harbor: Harbor
@@ -243,6 +298,7 @@ class Scenario:
     vessel: Vessel = field(default_factory=Vessel)
     traffic: tuple[Traffic, ...] = ()
     environment: Environment | None = None
+    sensors: Sensors = field(default_factory=Sensors)
     description: str = ""
     source: str = "<memory>"
     events: tuple[Event, ...] = ()
@@ -345,7 +401,9 @@ def parse_scenario(doc: dict, source: str = "<memory>") -> Scenario:
         c.fail("goal.time_limit", f"must be at most {MAX_TIME_LIMIT:g} s, got {time_limit:.3g}")
     goal = c.build("goal", Goal, pose=goal_pose, position_tolerance=c.number(
         goal_doc, "position_tolerance", "goal.position_tolerance", default=0.25, positive=True),
-        heading_tolerance=float(np.deg2rad(heading_tol)), time_limit=time_limit)
+        heading_tolerance=float(np.deg2rad(heading_tol)), time_limit=time_limit,
+        approach=c.string(goal_doc, "approach", "goal.approach", default="auto"),
+        settle_time=c.number(goal_doc, "settle_time", "goal.settle_time", default=5.0))
 
     traffic = tuple(
         _parse_traffic(c, t, f"traffic[{i}]")
@@ -354,6 +412,7 @@ def parse_scenario(doc: dict, source: str = "<memory>") -> Scenario:
     events = _parse_events(c, c.array_of_tables(doc, "events", "events"), harbor, traffic)
     env_doc = c.table(doc, "environment", "environment", default=None)
     environment = None if env_doc is None else _parse_environment(c, env_doc)
+    sensors = _parse_sensors(c, c.table(doc, "sensors", "sensors", default={}))
 
     return c.build(
         "scenario", Scenario,
@@ -364,6 +423,7 @@ def parse_scenario(doc: dict, source: str = "<memory>") -> Scenario:
         vessel=vessel,
         traffic=traffic,
         environment=environment,
+        sensors=sensors,
         description=description,
         source=source,
         events=events,
@@ -375,12 +435,14 @@ def parse_scenario(doc: dict, source: str = "<memory>") -> Scenario:
 
 _EVENT_KEYS = ("at", "add_obstacle", "name", "remove_obstacle", "vessel", "velocity", "heading")
 _TOP_KEYS = ("name", "description", "vessel", "harbor", "start", "goal", "traffic", "events",
-             "environment")
+             "environment", "sensors")
+_SENSOR_KEYS = ("position_noise", "heading_noise", "latency", "seed")
 _VESSEL_KEYS = ("length", "beam", "surge", "sway", "yaw_rate", "cruise_speed")
-_HARBOR_KEYS = ("boundary", "obstacles", "safety_margin")
-_GOAL_KEYS = ("pose", "position_tolerance", "heading_tolerance", "time_limit")
+_HARBOR_KEYS = ("boundary", "obstacles", "safety_margin", "speed_limit", "origin")
+_GOAL_KEYS = ("pose", "position_tolerance", "heading_tolerance", "time_limit", "approach",
+              "settle_time")
 _TRAFFIC_KEYS = ("center", "velocity", "semi_axes", "heading", "name")
-_ENVIRONMENT_KEYS = ("current", "wind")
+_ENVIRONMENT_KEYS = ("current", "wind", "gusts", "seed")
 _OBSTACLE_KEYS = ("name", "vertices")
 _OBSTACLE_SUPPORT = "this release supports convex obstacles with 3 or 4 vertices"
 
@@ -447,6 +509,9 @@ def _parse_harbor(c: _Checker, d: dict) -> Harbor:
         obstacles=tuple(obstacles),
         safety_margin=margin,
         obstacle_names=tuple(names),
+        speed_limit=c.number(d, "speed_limit", "harbor.speed_limit", default=DEFAULT_SPEED_LIMIT,
+                             positive=True),
+        origin=None if "origin" not in d else c.numbers(d, "origin", "harbor.origin", 2),
     )
 
 
@@ -547,9 +612,27 @@ def _parse_environment(c: _Checker, d: dict) -> Environment:
     speed, direction = c.numbers(d, "wind", "environment.wind", 2, default=(0.0, 0.0))
     if speed < 0:
         c.fail("environment.wind", f"speed must be >= 0, got {speed:g}")
-    return Environment(
+    gusts = c.get(d, "gusts", "environment.gusts", False)
+    if not isinstance(gusts, bool):
+        c.fail("environment.gusts", f"expected true or false, got {_type_name(gusts)}")
+    return c.build(
+        "environment", Environment,
         current=c.numbers(d, "current", "environment.current", 2, default=(0.0, 0.0)),
         wind=(speed, float(np.deg2rad(direction))),
+        gusts=gusts,
+        seed=c.integer(d, "seed", "environment.seed", default=0),
+    )
+
+
+def _parse_sensors(c: _Checker, d: dict) -> Sensors:
+    c.keys(d, "sensors", _SENSOR_KEYS)
+    return c.build(
+        "sensors", Sensors,
+        position_noise=c.number(d, "position_noise", "sensors.position_noise", default=0.0),
+        heading_noise=float(np.deg2rad(c.number(d, "heading_noise", "sensors.heading_noise",
+                                                default=0.0))),
+        latency=c.number(d, "latency", "sensors.latency", default=0.0),
+        seed=c.integer(d, "seed", "sensors.seed", default=0),
     )
 
 
@@ -678,6 +761,14 @@ class _Checker:
         if positive and x <= 0:
             self.fail(key, f"must be > 0, got {x:g}")
         return x
+
+    def integer(self, d: dict, name: str, key: str, default=_MISSING) -> int:
+        v = self.get(d, name, key, default)
+        if isinstance(v, bool) or not isinstance(v, int):
+            self.fail(key, f"expected an integer, got {_type_name(v)}")
+        if not 0 <= v < 2**63:
+            self.fail(key, f"must be an integer >= 0 and below 2**63, got {v}")
+        return v
 
     def numbers_value(self, v, key: str, n: int) -> tuple[float, ...]:
         if not isinstance(v, list):
