@@ -15,7 +15,8 @@ import numpy as np
 
 from .ocp import Formulation, Sizes
 
-__all__ = ["KinematicPlant", "Measurement", "PLANTS", "Plant", "check_environment", "make_plant"]
+__all__ = ["KinematicPlant", "Measurement", "PLANTS", "Plant", "Setpoint", "check_environment",
+           "make_plant"]
 
 
 @dataclass(frozen=True)
@@ -26,9 +27,32 @@ class Measurement:
     nu: np.ndarray  # (3,) u, v, r body velocity
 
 
+@dataclass(frozen=True)
+class Setpoint:
+    """The MPC's setpoints for one control period, as the thesis's Table 3.1 sends them to the
+    EVC rig: pose and body velocity "current" (0, now) and "next" (1, one period ahead, from the
+    MPC's own prediction). ``nu0`` is the command applied over this period."""
+
+    eta0: np.ndarray  # (3,) x, y (m), psi (rad) where the boat is measured to be now
+    nu0: np.ndarray  # (3,) u, v, r commanded over this period
+    eta1: np.ndarray  # (3,) the predicted pose one period ahead
+    nu1: np.ndarray  # (3,) the plan's command for the next period
+
+    @classmethod
+    def hold(cls, eta, nu=(0.0, 0.0, 0.0)) -> "Setpoint":
+        """Stay at ``eta`` (no prediction available)."""
+        eta, nu = np.asarray(eta, float), np.asarray(nu, float)
+        return cls(eta0=eta, nu0=nu, eta1=eta, nu1=nu)
+
+
 @runtime_checkable
 class Plant(Protocol):
-    """The boat: ``reset(eta)`` once, then ``step(nu_cmd)`` every ``dt`` seconds."""
+    """The boat: ``reset(eta)`` once, then ``step(nu_cmd, setpoint)`` every ``dt`` seconds.
+
+    ``nu_cmd`` is the command (body velocity) for the period. ``setpoint`` carries the full
+    Table 3.1 setpoints for plants that track a pose (a dynamic plant behind an EVC rig); the
+    kinematic plant ignores it.
+    """
 
     name: str
     dt: float  # s, the control period the plant advances per step
@@ -36,7 +60,7 @@ class Plant(Protocol):
 
     def reset(self, eta: np.ndarray) -> Measurement: ...
 
-    def step(self, nu_cmd: np.ndarray) -> Measurement: ...
+    def step(self, nu_cmd: np.ndarray, setpoint: Setpoint | None = None) -> Measurement: ...
 
 
 class KinematicPlant:
@@ -57,7 +81,7 @@ class KinematicPlant:
         self._eta = eta.copy()
         return Measurement(eta=self._eta.copy(), nu=np.zeros(3))
 
-    def step(self, nu_cmd) -> Measurement:
+    def step(self, nu_cmd, setpoint: Setpoint | None = None) -> Measurement:
         nu = np.asarray(nu_cmd, float)
         if nu.shape != (3,) or not np.all(np.isfinite(nu)):
             raise ValueError(f"plant command must be 3 finite numbers, got {nu!r}")

@@ -7,6 +7,7 @@ import numpy as np
 
 from . import geometry
 from .scenario import Scenario
+from .plants import Setpoint
 from .world import Snapshot
 
 __all__ = ["RunResult", "docked", "run"]
@@ -67,6 +68,15 @@ def docked(scenario: Scenario, eta, nu, speed: float, yaw_rate: float) -> bool:
             and float(np.hypot(nu[0], nu[1])) <= speed and abs(nu[2]) <= yaw_rate)
 
 
+def setpoint(controller, eta, res) -> Setpoint:
+    """Table 3.1's setpoints for this period: now (measured pose, the command) and next (the
+    MPC's predicted pose after one period, the plan's next command)."""
+    eta = np.asarray(eta, float)
+    eta1 = np.asarray(controller.form.step(eta, res.nu), float).ravel()
+    nu1 = res.plan[1] if len(res.plan) > 1 else res.nu
+    return Setpoint(eta0=eta, nu0=np.asarray(res.nu, float), eta1=eta1, nu1=np.asarray(nu1, float))
+
+
 def run(scenario: Scenario, controller, plant, world, *, record_predictions: bool = False,
         progress=None, on_step=None) -> RunResult:
     """Dock ``scenario`` in closed loop with the given parts and return the run.
@@ -103,7 +113,7 @@ def run(scenario: Scenario, controller, plant, world, *, record_predictions: boo
             preds.append(controller.predicted_poses(eta, res.plan))
         if on_step is not None:
             on_step(k, eta, res)
-        meas = plant.step(res.nu)
+        meas = plant.step(res.nu, setpoint(controller, eta, res))
         eta, nu_prev = meas.eta, res.nu
         nus.append(res.nu)
         t_next = t + dt
