@@ -74,10 +74,13 @@ def test_padding_override_and_obstacle_orientation():
     )
 
 
-def test_non_convex_obstacle_is_a_clear_error():
+def test_non_convex_obstacle_is_padded_whole():
     ell = ((50, 20), (70, 20), (70, 30), (60, 30), (60, 60), (50, 60))
-    with pytest.raises(PlanningError, match=r"obstacle 0 \(L-pier\) is not strictly convex"):
-        padded_map(box_harbor(ell, names=("L-pier",)), VESSEL)
+    pmap = padded_map(box_harbor(ell, names=("L-pier",)), VESSEL)
+    padded = Polygon(pmap.obstacles[0])
+    assert padded.covers(Polygon(ell).buffer(PAD - 1e-6))
+    assert padded.area == pytest.approx(Polygon(ell).buffer(PAD, join_style="mitre").area)
+    assert len(pmap.obstacles) == 1 and pmap.obstacle_names == ("L-pier",)
 
 
 def test_boundary_too_small_is_a_clear_error():

@@ -225,16 +225,6 @@ P = "[[40, 30], [48, 30], [48, 59], [40, 59]]"
          "harbor.obstacles[0]: vertex 2 repeats vertex 1 at (48, 30)"),
         (P, "[[40, 30], [48, 30], [40, 59], [48, 59]]",
          "harbor.obstacles[0]: edges 1 and 3 cross at (44.0, 44.5)"),
-        (P, "[[40, 30], [48, 30], [52, 45], [48, 59], [40, 59]]",
-         "harbor.obstacles[0]: 5 vertices; this release supports convex obstacles with 3 or 4 vertices"),
-        (P, '{ name = "east-pier", vertices = [[40, 30], [48, 30], [44, 40], [40, 59]] }',
-         "harbor.obstacles[0] ('east-pier'): not convex; this release supports convex obstacles "
-         "with 3 or 4 vertices"),
-        ("[[0, 0], [90, 0], [90, 60], [0, 60]]", "[[0, 0], [90, 0], [45, 20], [90, 60], [0, 60]]",
-         "harbor.boundary: not convex; this release supports a convex boundary"),
-        (P, "[[40, 30], [44, 30], [48, 30], [48, 59]]",
-         "harbor.obstacles[0]: not convex (vertex 1 is on a straight line with its neighbours); "
-         "this release supports convex obstacles with 3 or 4 vertices"),
         (P, "[[40, 30], [48, 30]]", "harbor.obstacles[0]: needs at least 3 distinct vertices, got 2"),
         (P, "[[40, 30], [48, 30], [48]]", "harbor.obstacles[0][2]: expected 2 numbers, got 1"),
         # numbers
@@ -282,6 +272,23 @@ def test_bad_input_gets_one_clear_line(tmp_path, old, new, expected):
     assert old in GOOD
     path = write(tmp_path, GOOD.replace(old, new, 1))
     assert error_of(path) == f"{path}: {expected}"
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "pieces"),
+    [
+        (P, "[[40, 30], [48, 30], [48, 59], [40, 59], [38, 45]]", 2),  # 5 vertices, convex
+        (P, '{ name = "east-pier", vertices = [[40, 30], [48, 30], [44, 40], [40, 59]] }', 2),
+        (P, "[[40, 30], [44, 30], [48, 30], [48, 59]]", 1),  # a straight corner: a triangle
+        ("[[0, 0], [90, 0], [90, 60], [0, 60]]", "[[0, 0], [90, 0], [45, 20], [90, 60], [0, 60]]",
+         2),  # a non-convex boundary: the obstacle and the one notch
+    ],
+)
+def test_any_simple_polygon_loads(tmp_path, old, new, pieces):
+    """Once narrowed (convex, 3 or 4 vertices; a convex boundary): now convex pieces."""
+    assert old in GOOD
+    sc = load_scenario(write(tmp_path, GOOD.replace(old, new, 1)))
+    assert len(sc.harbor.pieces.pieces) == pieces
 
 
 def test_syntax_error_names_line_and_column(tmp_path):

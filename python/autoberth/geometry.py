@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -36,6 +38,11 @@ __all__ = [
     "boundary_clearance",
     "obstacle_clearances",
     "clearance",
+    "convex_decomposition",
+    "convex_hull_ccw",
+    "boundary_notches",
+    "HarborPieces",
+    "convex_pieces",
 ]
 
 # Relative tolerance for "zero" cross products and areas, scaled by the polygon's size.
@@ -517,8 +524,9 @@ def boundary_clearance(hull, boundary) -> float:
     """Distance from the hull to the boundary ring if inside, else minus how far it sticks out.
 
     When the hull leaves the boundary the value is minus the largest distance from a hull point
-    to the boundary polygon (attained at a hull vertex, as the distance to a convex set is a
-    convex function).
+    to the boundary polygon: for a convex boundary it is attained at a hull vertex (the
+    distance to a convex set is a convex function); for a non-convex one it is found by
+    bisection (`_stick_out`).
     """
     if not isinstance(boundary, ShapelyPolygon):
         boundary = ShapelyPolygon(_checked_vertices(boundary, "boundary"))
@@ -526,7 +534,27 @@ def boundary_clearance(hull, boundary) -> float:
     if boundary.covers(hull):
         return float(boundary.exterior.distance(hull))
     corners = np.asarray(hull.exterior.coords)[:-1]
-    return 0.0 - max(float(boundary.distance(shapely.Point(c))) for c in corners)
+    worst = max(float(boundary.distance(shapely.Point(c))) for c in corners)
+    if not is_convex(np.asarray(boundary.exterior.coords)[:-1]):
+        worst = _stick_out(hull, boundary, worst)
+    return 0.0 - worst
+
+
+def _stick_out(hull, boundary, lower: float) -> float:
+    """How far the hull sticks out of a non-convex boundary: the largest distance from a hull
+    point to the boundary polygon (not always at a corner: a hull can lie across a spit of
+    land with every corner in the water). Bisection on r for the boundary grown by r to
+    cover the hull, to 1e-6 m; ``lower`` is a known lower bound (the corners')."""
+    corners = np.asarray(hull.exterior.coords)[:-1]
+    lo = lower
+    hi = lower + float(np.max(np.linalg.norm(corners[:, None] - corners[None], axis=2)))
+    while hi - lo > 1e-6 * max(1.0, hi):
+        mid = 0.5 * (lo + hi)
+        if boundary.buffer(mid, quad_segs=64).covers(hull):
+            hi = mid
+        else:
+            lo = mid
+    return hi
 
 
 def obstacle_clearances(hull, harbor: Harbor) -> np.ndarray:
@@ -559,3 +587,415 @@ def clearance(hull, harbor: Harbor, ellipses: Sequence = ()) -> float:
     values.extend(obstacle_clearances(hull, harbor).tolist())
     values.extend(signed_distance(hull, e) for e in ellipses)
     return float(min(values))
+
+
+# ---------------------------------------------------------------------------------------------
+# Convex pieces: any simple polygon as convex pieces of 3 or 4 vertices (the MPC's slot shape)
+
+# A corner whose turn is below this fraction of the product of its edge lengths (about the
+# angle in radians) is straight: the vertex is dropped, the shape does not change.
+_STRAIGHT = 1e-9
+# rad: cuts whose new corners are at least this wide are all equally good. A right angle pads
+# by a mitre of sqrt(2) x the padding; sharper corners pad into long spikes.
+_GOOD_ANGLE = math.pi / 2
+# Relative to the polygon's size: a cut that ends this close to a vertex ends at the vertex.
+_SNAP = 1e-7
+
+
+def _turns(v: np.ndarray) -> np.ndarray:
+    """Cross product of the two edges at each vertex of a closed polygon (> 0: a left turn)."""
+    a, b = v - np.roll(v, 1, axis=0), np.roll(v, -1, axis=0) - v
+    return a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+
+
+def _straight_tol(v: np.ndarray) -> np.ndarray:
+    """Per vertex: the |turn| at or below which the corner counts as straight."""
+    lengths = (np.linalg.norm(v - np.roll(v, 1, axis=0), axis=1)
+               * np.linalg.norm(np.roll(v, -1, axis=0) - v, axis=1))
+    return np.maximum(_STRAIGHT * lengths, 2 * _EPS * max(_scale(v), 1.0) ** 2)
+
+
+def _drop_straight(v: np.ndarray) -> np.ndarray:
+    """The polygon without its straight corners, dropped one at a time."""
+    while len(v) > 3:
+        straight = np.flatnonzero(np.abs(_turns(v)) <= _straight_tol(v))
+        if len(straight) == 0:
+            break
+        v = np.delete(v, straight[0], axis=0)
+    return v
+
+
+def _ccw_angle(a: np.ndarray, b: np.ndarray) -> float:
+    """The counter-clockwise angle from direction a to direction b, in (0, 2 pi]."""
+    ang = math.atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1])
+    return ang if ang > 0 else ang + 2 * math.pi
+
+
+def _ccw_angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """`_ccw_angle` for rows of directions (broadcast)."""
+    a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
+    ang = np.arctan2(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
+                     a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1])
+    return np.where(ang > 0, ang, ang + 2 * np.pi)
+
+
+def _clear_of_edges(v: np.ndarray, i: int, js: np.ndarray) -> np.ndarray:
+    """Per j in ``js``: whether the segment from vertex i to vertex j meets no edge of the
+    polygon other than those at i or at j (touching counts as meeting)."""
+    m = len(v)
+    a, b = v, np.roll(v, -1, axis=0)  # edge k runs from a[k] to b[k]
+    p, q = v[i], v[js][:, None, :]  # (J, 1, 2)
+    tol = _EPS * max(_scale(v), 1.0) ** 2
+
+    def cross(o, x, y):
+        return (x[..., 0] - o[..., 0]) * (y[..., 1] - o[..., 1]) - (x[..., 1] - o[..., 1]) * (y[..., 0] - o[..., 0])
+
+    def sign(x):
+        return np.where(x > tol, 1, np.where(x < -tol, -1, 0))
+
+    d1 = sign(cross(a, b, p))[None, :]
+    d2 = sign(cross(a[None], b[None], q))
+    d3 = sign(cross(p, q, a[None]))
+    d4 = sign(cross(p, q, b[None]))
+    meet = (d1 * d2 <= 0) & (d3 * d4 <= 0)
+    collinear = (d1 == 0) & (d2 == 0)
+    if collinear.any():  # on one line: they meet only if their spans overlap
+        pq = q - p
+        ta, tb = np.sum((a[None] - p) * pq, axis=-1), np.sum((b[None] - p) * pq, axis=-1)
+        ll = np.sum(pq * pq, axis=-1)
+        overlap = (np.maximum(ta, tb) >= 0) & (np.minimum(ta, tb) <= ll)
+        meet = np.where(collinear, overlap, meet)
+    k = np.arange(m)
+    k2 = (k + 1) % m
+    own = (k[None] == i) | (k2[None] == i) | (k[None] == js[:, None]) | (k2[None] == js[:, None])
+    return ~np.any(meet & ~own, axis=1)
+
+
+def _diagonal_keys(v: np.ndarray, r: int, js: np.ndarray, reflex: np.ndarray):
+    """For cuts from the reflex corner r to each vertex j in ``js``: whether each is a diagonal
+    that resolves r, and its sortable key (corners resolved, smallest new corner up to a right
+    angle, minus the length), as three arrays."""
+    m = len(v)
+    nxt, prv = np.roll(v, -1, axis=0) - v, np.roll(v, 1, axis=0) - v
+    inner = _ccw_angles(nxt, prv)
+    w = v[js] - v[r]
+    a, b = _ccw_angles(nxt[r], w), _ccw_angles(w, prv[r])
+    c, d = _ccw_angles(nxt[js], -w), _ccw_angles(-w, prv[js])
+    eps = 1e-12
+    ok = (js != r) & (js != (r + 1) % m) & (js != (r - 1) % m)
+    ok &= (a > eps) & (a < inner[r] - eps) & (c > eps) & (c < inner[js] - eps)
+    ok &= np.maximum(a, b) <= np.pi + 1e-9  # leaves r convex (or straight)
+    if ok.any():
+        ok[ok] = _clear_of_edges(v, r, js[ok])
+    resolved = 1 + (reflex[js] & (np.maximum(c, d) <= np.pi + 1e-9))
+    new = np.stack([a, b, c, d], axis=1)
+    new = np.where(new < np.pi - 1e-9, new, np.pi)  # straight and reflex corners do not count
+    smallest = np.round(np.minimum(new.min(axis=1), _GOOD_ANGLE), 9)
+    length = -np.round(np.linalg.norm(w, axis=1), 9)
+    return ok, (resolved, smallest, length)
+
+
+def _ray_hit(v: np.ndarray, i: int, w: np.ndarray) -> tuple[int, np.ndarray] | None:
+    """Where the ray from vertex i along w first meets another edge of the polygon.
+
+    Returns (e, point): the first edge met (from vertex e to e + 1) and the point, or None.
+    """
+    m = len(v)
+    w = w / np.linalg.norm(w)
+    a, ab = v, np.roll(v, -1, axis=0) - v
+    ap = a - v[i]
+    den = w[0] * ab[:, 1] - w[1] * ab[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (ap[:, 0] * ab[:, 1] - ap[:, 1] * ab[:, 0]) / den
+        s = (ap[:, 0] * w[1] - ap[:, 1] * w[0]) / den
+    k = np.arange(m)
+    usable = ((k != i) & ((k + 1) % m != i) & (np.abs(den) > 1e-12 * np.linalg.norm(ab, axis=1))
+              & (t > 1e-12 * max(_scale(v), 1.0)) & (s >= -1e-12) & (s <= 1 + 1e-12))
+    if not usable.any():
+        return None
+    e = int(np.flatnonzero(usable)[np.argmin(t[usable])])
+    return e, v[i] + t[e] * w
+
+
+def _split_at(v: np.ndarray, i: int, j: int) -> tuple[np.ndarray, np.ndarray]:
+    """The two polygons either side of the diagonal between vertices i and j."""
+    m = len(v)
+    one = v[[(i + k) % m for k in range((j - i) % m + 1)]]
+    two = v[[(j + k) % m for k in range((i - j) % m + 1)]]
+    return _drop_straight(one), _drop_straight(two)
+
+
+def _best_cut(v: np.ndarray, reflex: np.ndarray):
+    """The best cut resolving a reflex corner (largest `_diagonal_keys` key; ties: the first
+    corner, then the lowest vertex): (polygon, i, j) where polygon is ``v`` itself or ``v``
+    with a new vertex where the extension of an edge at i meets the far side; or None."""
+    m = len(v)
+    is_reflex = np.zeros(m, dtype=bool)
+    is_reflex[reflex] = True
+    scale = max(_scale(v), 1.0)
+    best = None
+    every = np.arange(m)
+    for r in (int(x) for x in reflex):
+        options = []
+        ok, key = _diagonal_keys(v, r, every, is_reflex)
+        options += [((int(key[0][j]), float(key[1][j]), float(key[2][j])), v, r, j)
+                    for j in np.flatnonzero(ok)]
+        # The extension of each edge at r: it resolves r with one straight corner.
+        for w in (v[r] - v[r - 1], v[r] - v[(r + 1) % m]):
+            hit = _ray_hit(v, r, w)
+            if hit is None:
+                continue
+            e, point = hit
+            if min(np.linalg.norm(v[e] - point), np.linalg.norm(v[(e + 1) % m] - point)) \
+                    <= _SNAP * scale:
+                continue  # ends at a vertex: one of the diagonals above
+            poly = np.insert(v, e + 1, point, axis=0)
+            i = r + 1 if r > e else r
+            ok, key = _diagonal_keys(poly, i, np.array([e + 1]),
+                                     np.insert(is_reflex, e + 1, False))
+            if ok[0]:
+                options.append(((int(key[0][0]), float(key[1][0]), float(key[2][0])), poly, i, e + 1))
+        for option in options:
+            if best is None or option[0] > best[0]:
+                best = option
+    return None if best is None else best[1:]
+
+
+def _quad_cut(v: np.ndarray) -> tuple[int, int]:
+    """For a convex polygon of more than 4 vertices: the diagonal (i, i + 3) that cuts off a
+    quadrilateral with the widest smallest corner (ties: the lowest i)."""
+    m = len(v)
+    best_key, best = -math.inf, (0, 3)
+    for i in range(m):
+        parts = _split_at(v, i, (i + 3) % m)
+        key = min(_smallest_angle(p) for p in parts)
+        if key > best_key + 1e-12:
+            best_key, best = key, (i, (i + 3) % m)
+    return best
+
+
+def _smallest_angle(v: np.ndarray) -> float:
+    m = len(v)
+    return min(_ccw_angle(v[(i + 1) % m] - v[i], v[i - 1] - v[i]) for i in range(m))
+
+
+def _triangles(v: np.ndarray) -> list[np.ndarray]:
+    """The polygon's constrained Delaunay triangles (shapely), counter-clockwise: the fallback
+    should a cut not be found."""
+    tris = shapely.constrained_delaunay_triangles(ShapelyPolygon(v))
+    return [orient_ccw(np.asarray(t.exterior.coords)[:-1]) for t in tris.geoms]
+
+
+def _merge_pieces(pieces: list[np.ndarray]) -> list[np.ndarray]:
+    """Hertel-Mehlhorn-style pass: join two pieces that share a whole edge while the union is
+    still convex with at most four vertices."""
+    merged = True
+    while merged:
+        merged = False
+        for a in range(len(pieces)):
+            for b in range(a + 1, len(pieces)):
+                union = _join(pieces[a], pieces[b])
+                if union is not None and len(union) <= 4 and is_convex(union):
+                    pieces[a] = union
+                    del pieces[b]
+                    merged = True
+                    break
+            if merged:
+                break
+    return pieces
+
+
+def _join(p: np.ndarray, q: np.ndarray) -> np.ndarray | None:
+    """The union of two CCW polygons sharing an edge (p's edge i, i+1 is q's edge j+1, j)."""
+    n, m = len(p), len(q)
+    for i in range(n):
+        for j in range(m):
+            if np.array_equal(p[i], q[(j + 1) % m]) and np.array_equal(p[(i + 1) % n], q[j]):
+                ring = [p[(i + 1 + k) % n] for k in range(n)]  # p from i+1 round to i
+                ring += [q[(j + 2 + k) % m] for k in range(m - 2)]  # q strictly between
+                return _drop_straight(np.array(ring))
+    return None
+
+
+def convex_decomposition(vertices) -> tuple[np.ndarray, ...]:
+    """Split a simple polygon into strictly convex pieces of 3 or 4 vertices.
+
+    The pieces are the MPC's obstacle slot shape. A strictly convex polygon of 3 or 4 vertices
+    is returned as itself (``orient_ccw``). Otherwise, straight corners are dropped and each
+    reflex corner is resolved by a cut: a diagonal to another vertex or the extension of one of
+    its edges to the far side (a new vertex there), choosing the cut that resolves the most
+    reflex corners, then the one whose new corners are widest (up to a right angle: the
+    padded pieces then have no long mitre spikes; an L or a comb of rectangles is cut into
+    rectangles), then the shortest. Convex pieces of more than 4 vertices have quadrilaterals
+    cut off (the fewest pieces: ceil((m - 2) / 2)). Last, pieces sharing a whole edge are
+    joined where the union stays convex with at most 4 vertices. Deterministic.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (m, 2)
+        A simple polygon (``check_simple_polygon``), either orientation.
+
+    Returns
+    -------
+    tuple of np.ndarray, each shape (3, 2) or (4, 2)
+        Counter-clockwise, strictly convex, interiors disjoint, union the polygon.
+
+    Raises
+    ------
+    ValueError
+        If the vertices are not a simple polygon.
+    """
+    v = _checked_vertices(vertices, "convex_decomposition")
+    return tuple(p.copy() for p in _decomposition(_polygon_key(v)))
+
+
+@lru_cache(maxsize=256)
+def _decomposition(key: tuple) -> tuple[np.ndarray, ...]:
+    """`convex_decomposition` of one polygon (its vertices as a tuple), cached: the loader
+    checks each shape, then the map builders take them; read-only arrays."""
+    v = np.array(key, dtype=float)
+    problem = check_simple_polygon(v)
+    if problem is not None:
+        raise ValueError(f"convex_decomposition: {problem}")
+    if np.array_equal(v[0], v[-1]):
+        v = v[:-1]
+    v = orient_ccw(v)
+    pieces = _decompose(v)
+    for piece in pieces:
+        piece.setflags(write=False)
+    return pieces
+
+
+def _decompose(v: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The pieces of a simple CCW polygon (see `convex_decomposition`)."""
+    if len(v) <= 4 and is_convex(v):
+        return (v,)
+    pieces, todo = [], [_drop_straight(v)]
+    while todo:
+        p = todo.pop(0)
+        reflex = np.flatnonzero(_turns(p) < -_straight_tol(p))
+        if len(reflex) == 0:
+            if len(p) <= 4:
+                pieces.append(p)
+            else:
+                todo.extend(_split_at(p, *_quad_cut(p)))
+            continue
+        cut = _best_cut(p, reflex)
+        if cut is None:  # not expected for a simple polygon; triangles always exist
+            pieces.extend(_triangles(p))
+            continue
+        poly, i, j = cut
+        todo.extend(_split_at(poly, i, j))
+    return tuple(_merge_pieces(pieces))
+
+
+def convex_hull_ccw(vertices) -> np.ndarray:
+    """The strictly convex hull of a polygon's vertices, counter-clockwise; a strictly convex
+    polygon is returned as ``orient_ccw`` of itself (same first vertex)."""
+    v = _checked_vertices(vertices, "convex_hull_ccw")
+    if is_convex(v):
+        return orient_ccw(v)
+    pts = sorted(set(map(tuple, v.tolist())))
+    tol = _EPS * max(_scale(v), 1.0) ** 2
+
+    def chain(points):
+        out: list = []
+        for p in points:
+            while len(out) >= 2 and _cross(out[-2], out[-1], p) <= tol:
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = chain(pts), chain(pts[::-1])
+    return _drop_straight(np.array(lower[:-1] + upper[:-1], dtype=float))
+
+
+def boundary_notches(boundary) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    """A simple boundary polygon as its convex hull minus notches.
+
+    Returns
+    -------
+    hull : np.ndarray, shape (h, 2)
+        ``convex_hull_ccw(boundary)``; the boundary itself when it is strictly convex.
+    notches : tuple of np.ndarray
+        The pieces of hull minus boundary, each a simple polygon (counter-clockwise) made of the
+        boundary's own vertices: a run of boundary vertices strictly inside the hull and the
+        hull chord that closes it. Empty for a convex boundary. Interiors are disjoint from
+        each other and from the boundary; hull = boundary + notches exactly.
+    """
+    v = orient_ccw(_checked_vertices(boundary, "boundary_notches"))
+    if np.array_equal(v[0], v[-1]):
+        v = v[:-1]
+    hull = convex_hull_ccw(v)
+    m, h = len(v), len(hull)
+    tol = _EPS * max(_scale(v), 1.0) ** 2
+    on_hull = []
+    for k in range(m):
+        for e in range(h):
+            a, b = hull[e], hull[(e + 1) % h]
+            if abs(_cross(a, b, v[k])) <= tol and np.dot(v[k] - a, v[k] - b) <= 0:
+                on_hull.append(k)
+                break
+    notches = []
+    for n, i in enumerate(on_hull):
+        j = on_hull[(n + 1) % len(on_hull)]
+        if (j - i) % m > 1:
+            notches.append(orient_ccw(v[[(i + k) % m for k in range((j - i) % m + 1)]]))
+    return hull, tuple(notches)
+
+
+@dataclass(frozen=True, eq=False)
+class HarborPieces:
+    """A harbor as convex pieces of 3 or 4 vertices (``convex_pieces``).
+
+    Attributes
+    ----------
+    hull : np.ndarray, shape (h, 2)
+        The boundary's convex hull, counter-clockwise: the MPC's boundary half-spaces.
+    notches : tuple of np.ndarray
+        Hull minus boundary (`boundary_notches`): water the boundary leaves out.
+    pieces : tuple of np.ndarray
+        Strictly convex, counter-clockwise, 3 or 4 vertices: every obstacle's pieces in obstacle
+        order, then every notch's.
+    owner : tuple of (str, int)
+        Per piece: ``("obstacle", i)`` for ``harbor.obstacles[i]``, ``("notch", k)`` for
+        ``notches[k]``.
+    """
+
+    hull: np.ndarray
+    notches: tuple[np.ndarray, ...]
+    pieces: tuple[np.ndarray, ...]
+    owner: tuple[tuple[str, int], ...]
+
+    def of_obstacle(self, i: int) -> tuple[np.ndarray, ...]:
+        """The pieces of ``harbor.obstacles[i]``."""
+        return tuple(p for p, o in zip(self.pieces, self.owner) if o == ("obstacle", i))
+
+
+def convex_pieces(harbor: Harbor) -> HarborPieces:
+    """The harbor's obstacles and boundary notches as convex pieces (cached per shape).
+
+    ``harbor.obstacles`` keep the original shapes: clearance is measured on them, and on the
+    real boundary. The pieces are what the MPC's static slots take.
+    """
+    key = (_polygon_key(harbor.boundary), tuple(_polygon_key(o) for o in harbor.obstacles))
+    return _convex_pieces(key)
+
+
+def _polygon_key(poly) -> tuple:
+    return tuple((float(x), float(y)) for x, y in np.asarray(poly, dtype=float).reshape(-1, 2))
+
+
+@lru_cache(maxsize=64)
+def _convex_pieces(key) -> HarborPieces:
+    boundary, obstacles = key
+    hull, notches = boundary_notches(boundary)
+    pieces, owner = [], []
+    for kind, shapes in (("obstacle", obstacles), ("notch", notches)):
+        for i, shape in enumerate(shapes):
+            for piece in _decomposition(_polygon_key(shape)):
+                pieces.append(piece)
+                owner.append((kind, i))
+    for a in (hull, *notches):
+        a.setflags(write=False)
+    return HarborPieces(hull=hull, notches=notches, pieces=tuple(pieces), owner=tuple(owner))

@@ -82,10 +82,12 @@ class PaddedMap:
     padding : float
         m, ``hull_radius(L, B) + safety_margin`` unless given.
     boundary : np.ndarray, shape (m, 2)
-        The boundary shrunk inward by ``padding`` (``pad_convex(-padding)``), counter-clockwise.
+        The boundary's convex hull shrunk inward by ``padding`` (``pad_convex(-padding)``),
+        counter-clockwise; the boundary itself when it is convex.
     obstacles : tuple of np.ndarray
-        One per scenario obstacle, ``pad_convex(+padding)``: counter-clockwise, same vertex count
-        as the obstacle. These are what the MPC's half-spaces use; they may overlap.
+        One per scenario obstacle, then one per notch of a non-convex boundary, grown by
+        ``padding``: ``pad_convex`` (same vertex count) for a strictly convex one, else a mitred
+        offset. Counter-clockwise; they may overlap.
     free : shapely.Polygon or shapely.MultiPolygon
         Free water for planning: padded boundary minus the union of padded obstacles (both grown
         by 1 mm more so touching shapes merge), slivers removed, vertices moved by up to 1e-6 m
@@ -93,9 +95,10 @@ class PaddedMap:
         obstacles cut the harbor into pieces; `plan_path` plans in the piece containing the
         (snapped) start.
     source_obstacles : tuple of np.ndarray
-        The unpadded obstacles, counter-clockwise (for messages and the final-approach check).
+        The unpadded obstacles and notches, counter-clockwise (for messages and the
+        final-approach check).
     obstacle_names : tuple of (str or None)
-        Optional names, same length as ``obstacles`` or empty.
+        Optional names, same length as ``obstacles`` or empty (notches are always named).
 
     The map is immutable; prepared library environments are cached on it, so re-planning with
     the same map does not rebuild the visibility graph.
@@ -163,7 +166,9 @@ def padded_map(harbor: Harbor, vessel: Vessel, padding: float | None = None) -> 
     Parameters
     ----------
     harbor : autoberth.scenario.Harbor
-        Boundary and obstacles must be strictly convex (the MPC's half-space terms need it).
+        Boundary and obstacles may be any simple polygons. A non-convex boundary is planned as
+        its convex hull with the notches (``geometry.boundary_notches``) as extra obstacles,
+        named ``"boundary notch k"``, after the harbor's own.
     vessel : autoberth.scenario.Vessel
     padding : float, optional
         m. Default ``hull_radius(vessel.length, vessel.beam) + harbor.safety_margin``.
@@ -187,27 +192,23 @@ def padded_map(harbor: Harbor, vessel: Vessel, padding: float | None = None) -> 
         raise PlanningError(f"padding must be a finite number from 0 to {geometry.MAX_COORD:g} m, "
                             f"got {padding!r}")
 
-    if not geometry.is_convex(harbor.boundary):
-        raise PlanningError(
-            "the harbor boundary is not strictly convex; the MPC's boundary half-spaces need a "
-            "convex boundary"
-        )
+    pieces = geometry.convex_pieces(harbor)  # the boundary's hull and notches
     try:
-        boundary = geometry.pad_convex(harbor.boundary, -padding)
+        boundary = geometry.pad_convex(pieces.hull, -padding)
     except ValueError as exc:
         raise PlanningError(f"the harbor boundary is too small for the padding: {exc}") from exc
 
     names = tuple(harbor.obstacle_names)
     sources, padded = [], []
-    for i, obstacle in enumerate(harbor.obstacles):
-        if not geometry.is_convex(obstacle):
-            name = f" ({names[i]})" if i < len(names) and names[i] else ""
-            raise PlanningError(
-                f"obstacle {i}{name} is not strictly convex; split it into convex pieces "
-                "(the MPC's obstacle half-spaces need convex polygons)"
-            )
+    for obstacle in harbor.obstacles:
         sources.append(geometry.orient_ccw(obstacle))
-        padded.append(geometry.pad_convex(obstacle, padding))
+        padded.append(_pad(sources[-1], padding))
+    if pieces.notches:  # a non-convex boundary: the water it leaves out of its hull
+        names = (names or (None,) * len(sources)) + tuple(
+            f"boundary notch {k}" for k in range(len(pieces.notches)))
+        for notch in pieces.notches:
+            sources.append(np.array(notch))
+            padded.append(_pad(sources[-1], padding, within=pieces.hull))
 
     free = _free_water(boundary, padded)
     return PaddedMap(
@@ -218,6 +219,20 @@ def padded_map(harbor: Harbor, vessel: Vessel, padding: float | None = None) -> 
         source_obstacles=tuple(sources),
         obstacle_names=names,
     )
+
+
+def _pad(polygon: np.ndarray, padding: float, within: np.ndarray | None = None) -> np.ndarray:
+    """A polygon grown by ``padding``: ``pad_convex`` when strictly convex, else shapely's
+    mitred offset (mitre limit 10, as for the free water), counter-clockwise. ``within``: a
+    convex polygon to clip the result to (a notch's padding beyond the boundary's hull is
+    land either way)."""
+    if within is None and geometry.is_convex(polygon):
+        return geometry.pad_convex(polygon, padding)
+    grown = Polygon(polygon).buffer(padding, join_style="mitre", mitre_limit=10.0)
+    if within is not None:
+        clipped = grown.intersection(Polygon(within))  # connected: the notch lies in its hull
+        grown = clipped if clipped.geom_type == "Polygon" else grown
+    return geometry.orient_ccw(np.asarray(grown.exterior.coords, dtype=float)[:-1])
 
 
 def _is_number(x) -> bool:

@@ -58,6 +58,9 @@ def _new_figure(figsize, layout="constrained") -> Figure:
 def plot_map(ax, scenario: Scenario, padded_obstacles=None, padded_boundary=None):
     """Draw the harbor, its padded shapes and the start and goal hulls on ``ax``.
 
+    Obstacles and the boundary are drawn as given; the convex pieces of split obstacles and
+    of a non-convex boundary's notches (what the MPC's slots take) as light dotted outlines.
+
     Parameters
     ----------
     ax : matplotlib Axes
@@ -79,6 +82,7 @@ def plot_map(ax, scenario: Scenario, padded_obstacles=None, padded_boundary=None
         xy = _xy(obs)
         ax.fill(xy[:, 0], xy[:, 1], color=_LAND, ec="#555555", lw=0.8, zorder=1,
                 label="obstacle" if i == 0 else None)
+    _plot_pieces(ax, h)
     dashed = dict(color="#555555", lw=0.8, ls="--", zorder=1.5)
     for i, pad in enumerate(padded_obstacles or ()):
         xy = _closed(_xy(pad))
@@ -106,6 +110,20 @@ def plot_map(ax, scenario: Scenario, padded_obstacles=None, padded_boundary=None
     return ax
 
 
+def _plot_pieces(ax, harbor) -> None:
+    """The convex pieces the MPC takes, lightly, where they differ from the shapes drawn: the
+    pieces of a split obstacle and of the notches of a non-convex boundary."""
+    pieces = geometry.convex_pieces(harbor)
+    split = {o for o in pieces.owner if o[0] == "notch" or pieces.owner.count(o) > 1}
+    first = True
+    for piece, owner in zip(pieces.pieces, pieces.owner):
+        if owner in split:
+            xy = _closed(_xy(piece))
+            ax.plot(xy[:, 0], xy[:, 1], color="#777777", lw=0.5, ls=":", zorder=1.6,
+                    label="convex pieces" if first else None)
+            first = False
+
+
 def _snapshot_indices(t: np.ndarray, every: float) -> np.ndarray:
     """Row indices about ``every`` seconds apart, always including the first and last row."""
     if len(t) == 0:
@@ -131,7 +149,9 @@ def plot_run(run: RunResult, metrics: dict | None = None, clearances=None) -> Fi
     """The summary figure of one run (``run.png``).
 
     Top: the map with padded shapes, the planned path, the sailed track, the hull every
-    ~5 s and the traffic tracks with a few ellipse snapshots. Bottom left: applied u, v, r vs t.
+    ~5 s and the traffic tracks with a few ellipse snapshots (and, on a plant that models them,
+    wind and current arrows). Bottom left: applied u, v, r vs t (on a dynamic plant: commanded,
+    with the measured u, v, r dashed).
     Bottom right: solve time per MPC step.
 
     Parameters
@@ -204,6 +224,7 @@ def plot_run(run: RunResult, metrics: dict | None = None, clearances=None) -> Fi
         ax.plot(eta[k, 0], eta[k, 1], marker="x", color="crimson", ms=8, mew=2, zorder=6,
                 label=f"min clearance {clear[0][k]:.2f} m at t = {t[k]:.1f} s")
 
+    _plot_weather(ax, run)
     ax.legend(loc="best", fontsize=7, framealpha=0.85)
     ax.set_title(_title(run, metrics), fontsize=10)
 
@@ -212,9 +233,14 @@ def plot_run(run: RunResult, metrics: dict | None = None, clearances=None) -> Fi
         for i, (name, color) in enumerate((("u (m/s)", "C0"), ("v (m/s)", "C1"),
                                            ("r (rad/s)", "C2"))):
             ax_nu.step(t, nu[:, i], where="post", color=color, lw=1.0, label=name)
+    actual = _actual_nu(run)
+    if actual is not None:  # a dynamic plant: what the boat did, beside what was commanded
+        for i, color in enumerate(("C0", "C1", "C2")):
+            ax_nu.plot(t, actual[:, i], color=color, lw=0.9, ls="--",
+                       label="actual (dashed)" if i == 0 else None)
     ax_nu.axhline(0.0, color="k", lw=0.5)
     ax_nu.set_xlabel("t (s)")
-    ax_nu.set_ylabel("applied ν")
+    ax_nu.set_ylabel("commanded ν" if actual is not None else "applied ν")
     ax_nu.legend(loc="best", fontsize=7, ncol=3)
     ax_nu.grid(alpha=0.3)
 
@@ -236,6 +262,41 @@ def plot_run(run: RunResult, metrics: dict | None = None, clearances=None) -> Fi
     ax_ms.set_ylabel("solve (ms)")
     ax_ms.grid(alpha=0.3)
     return fig
+
+
+def _actual_nu(run: RunResult):
+    """(K, 3) measured velocities of a run on a plant with its own dynamics, else None."""
+    act = np.asarray(getattr(run, "nu_actual", ()), dtype=float)
+    if run.plant == "kinematic" or act.ndim != 2 or act.shape != (len(run.t), 3):
+        return None
+    return act
+
+
+def _plot_weather(ax, run: RunResult) -> None:
+    """Wind (where it blows to, from the compass direction it comes from) and current arrows in
+    the map's upper left corner, when the run's plant modelled them."""
+    env = run.scenario.environment
+    if env is None or env.calm or run.plant == "kinematic":
+        return
+    bx, by = _xy(run.scenario.harbor.boundary).T
+    size = 0.08 * max(np.ptp(bx), np.ptp(by))
+    x0, y0 = bx.min() + 1.2 * size, by.max() - 1.2 * size
+    speed, frm = env.wind
+    if speed > 0:
+        d = np.array([-np.sin(frm), -np.cos(frm)])  # blowing towards
+        ax.annotate("", xy=(x0 + size * d[0], y0 + size * d[1]), xytext=(x0, y0),
+                    arrowprops=dict(arrowstyle="-|>", color="#6a3d9a", lw=2.0), zorder=7)
+        ax.text(x0, y0, f"wind {speed:g} m/s from {np.degrees(frm) % 360:.0f}°"
+                        + (" gusts" if env.gusts else ""), fontsize=7, color="#6a3d9a", zorder=7,
+                ha="center", va="bottom")
+    cur = np.asarray(env.current, float)
+    if np.any(cur):
+        c = cur / np.hypot(*cur)
+        x1, y1 = x0, y0 - 1.6 * size
+        ax.annotate("", xy=(x1 + size * c[0], y1 + size * c[1]), xytext=(x1, y1),
+                    arrowprops=dict(arrowstyle="-|>", color="#1b9e77", lw=2.0), zorder=7)
+        ax.text(x1, y1, f"current {np.hypot(*cur):.2g} m/s", fontsize=7, color="#1b9e77",
+                zorder=7, ha="center", va="bottom")
 
 
 def animate_run(run: RunResult, path, fps: int = 10, max_frames: int = 300) -> None:

@@ -99,7 +99,9 @@ class Vessel:
 @dataclass(frozen=True)
 class Harbor:
     """Navigable water and what is in it; validates itself (simple polygons, finite numbers,
-    a margin >= 0). The file loader adds this release's limits (convex, 3 or 4 vertices)."""
+    a margin >= 0). Boundary and obstacles may be any simple polygons: ``obstacles`` keep the
+    original shapes (clearance is measured on them), ``pieces`` gives them as the MPC's convex
+    slots."""
 
     boundary: Polygon  # counter-clockwise, navigable water
     obstacles: tuple[Polygon, ...]  # each counter-clockwise
@@ -140,6 +142,12 @@ class Harbor:
             raise FieldError("harbor.obstacles", f"{len(self.obstacle_names)} names for "
                                                  f"{len(obstacles)} obstacles")
         object.__setattr__(self, "obstacles", obstacles)
+
+    @property
+    def pieces(self) -> "geometry.HarborPieces":
+        """The obstacles and the boundary's notches as convex pieces of 3 or 4 vertices, and
+        the boundary's convex hull (``geometry.convex_pieces``, cached per shape)."""
+        return geometry.convex_pieces(self)
 
     def obstacle_label(self, i: int) -> str:
         """"obstacle 3" or "obstacle 3 ('fuel-dock')"."""
@@ -444,7 +452,8 @@ _GOAL_KEYS = ("pose", "position_tolerance", "heading_tolerance", "time_limit", "
 _TRAFFIC_KEYS = ("center", "velocity", "semi_axes", "heading", "name")
 _ENVIRONMENT_KEYS = ("current", "wind", "gusts", "seed")
 _OBSTACLE_KEYS = ("name", "vertices")
-_OBSTACLE_SUPPORT = "this release supports convex obstacles with 3 or 4 vertices"
+_OBSTACLE_SUPPORT = ("an obstacle added by an event must be convex with 3 or 4 vertices "
+                     "(harbor.obstacles may be any simple polygon)")
 
 
 def _parse_vessel(c: _Checker, d: dict) -> Vessel:
@@ -473,9 +482,7 @@ def _parse_vessel(c: _Checker, d: dict) -> Vessel:
 def _parse_harbor(c: _Checker, d: dict) -> Harbor:
     c.keys(d, "harbor", _HARBOR_KEYS)
     boundary = c.polygon(d, "boundary", "harbor.boundary")
-    if not geometry.is_convex(boundary):
-        c.fail("harbor.boundary",
-               f"{_why_not_convex(boundary)}; this release supports a convex boundary")
+    _check_decomposes(c, "harbor.boundary", boundary, notches=True)
     obstacles: list[Polygon] = []
     names: list[str | None] = []
     # Extension: an obstacle is either a plain vertex list [[x, y], ...] or a table
@@ -493,11 +500,7 @@ def _parse_harbor(c: _Checker, d: dict) -> Harbor:
             obs_name = None
             key_v = key
             poly = c.polygon_value(item, key)
-        label = key if obs_name is None else f"{key} ({obs_name!r})"
-        if len(poly) not in (3, 4):
-            c.fail(label, f"{len(poly)} vertices; {_OBSTACLE_SUPPORT}")
-        if not geometry.is_convex(poly):
-            c.fail(label, f"{_why_not_convex(poly)}; {_OBSTACLE_SUPPORT}")
+        _check_decomposes(c, key if obs_name is None else f"{key} ({obs_name!r})", poly)
         obstacles.append(poly)
         names.append(obs_name)
     margin = c.number(d, "safety_margin", "harbor.safety_margin", default=0.5)
@@ -515,14 +518,16 @@ def _parse_harbor(c: _Checker, d: dict) -> Harbor:
     )
 
 
-def _why_not_convex(poly: Polygon) -> str:
-    v = np.asarray(poly)
-    for i in range(len(v)):
-        prev, nxt = v[i - 1], v[(i + 1) % len(v)]
-        turn = (v[i, 0] - prev[0]) * (nxt[1] - prev[1]) - (v[i, 1] - prev[1]) * (nxt[0] - prev[0])
-        if abs(turn) <= 1e-12 * max(1.0, float(np.abs(v).max())) ** 2:
-            return f"not convex (vertex {i} is on a straight line with its neighbours)"
-    return "not convex"
+def _check_decomposes(c: _Checker, key: str, poly: Polygon, notches: bool = False) -> None:
+    """Any simple polygon is accepted: the MPC takes it as convex pieces of 3 or 4 vertices
+    (``geometry.convex_decomposition``; a boundary as its convex hull minus notches). A polygon
+    that cannot be split (not expected) is one clear error here rather than a failed run."""
+    try:
+        shapes = geometry.boundary_notches(poly)[1] if notches else (poly,)
+        for shape in shapes:
+            geometry.convex_decomposition(shape)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        c.fail(key, f"cannot be split into convex pieces of 3 or 4 vertices ({exc})")
 
 
 def _parse_traffic(c: _Checker, d, key: str) -> Traffic:
