@@ -22,7 +22,7 @@ from importlib.metadata import version as _version  # noqa: E402
 from .api import Run, dock, plan, simulate  # noqa: E402
 from .mpc import Controller, MpcConfig  # noqa: E402
 from .planner import PlanningError  # noqa: E402
-from .plants import PLANTS, KinematicPlant, Plant  # noqa: E402
+from .plants import PLANTS, DynamicPlant, KinematicPlant, Plant  # noqa: E402
 from .scenario import Scenario, ScenarioError, load_scenario, parse_scenario  # noqa: E402
 from .solvers import SOLVER_NAMES, PanocSettings, Status, make_solver  # noqa: E402
 from .supervisor import Mode  # noqa: E402
@@ -33,7 +33,7 @@ except _NotInstalled:  # running from a source tree that was never installed
     __version__ = "0+unknown"
 
 __all__ = [
-    "Controller", "KinematicPlant", "Mode", "MpcConfig", "PLANTS", "PanocSettings", "Plant",
+    "Controller", "DynamicPlant", "KinematicPlant", "Mode", "MpcConfig", "PLANTS", "PanocSettings", "Plant",
     "PlanningError", "Run", "SOLVER_NAMES", "Scenario", "ScenarioError", "Status", "__version__",
     "dock", "load_scenario", "make_solver", "parse_scenario", "plan", "simulate",
 ]

@@ -16,6 +16,8 @@ import numpy as np
 
 from . import sim
 from .mpc import Controller, MpcConfig
+from .can_plant import CanPlant
+from .can_rig import BusFaults
 from .plants import Plant, check_environment, make_plant
 from .scenario import Scenario, load_scenario
 from .solvers import Solver, make_solver
@@ -54,19 +56,28 @@ def simulate(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
              plant: str | Plant = "kinematic", config: MpcConfig | None = None,
              realtime: bool = False, record_predictions: bool = False,
              progress: Callable[[float, float], None] | None = None,
-             on_step: Callable | None = None) -> sim.RunResult:
+             on_step: Callable | None = None, vessel=None, bus: BusFaults | None = None,
+             geodesy: str = "wgs84") -> sim.RunResult:
     """Dock in closed loop and return the raw :class:`autoberth.sim.RunResult`.
 
     ``solver`` and ``plant`` are names (``SOLVER_NAMES``, ``PLANTS``) or objects; ``realtime``
     gives PANOC its wall-clock cap (off by default: a run then depends only on its inputs).
+    ``vessel`` (a vessel file or ``VesselModel``) is the boat of a plant built by name that
+    models one (``"dynamic"``; default ``vessels/cranchi-e41.toml``). ``bus`` (faults) and
+    ``geodesy`` (``"wgs84"`` or ``"equirectangular"``) are the settings of ``plant="can"``.
     """
     sc = _scenario(scenario)
     check_environment(sc, plant)
     config = config or MpcConfig()
     if isinstance(solver, str):
         solver = make_solver(solver, config.sizes, realtime=realtime)
+    if plant == "can":  # the boat behind a CAN bus (docs/can.md), with the bus settings
+        plant = CanPlant.for_scenario(config.sizes.dt, sc, vessel=vessel, faults=bus, geodesy=geodesy,
+                                      stop_decel=config.stop_decel)
+    elif bus is not None or geodesy != "wgs84":
+        raise ValueError("bus faults and geodesy are settings of plant='can'")
     if isinstance(plant, str):
-        plant = make_plant(plant, config.sizes.dt)
+        plant = make_plant(plant, config.sizes.dt, scenario=sc, vessel=vessel)
     controller = Controller(sc, solver, config)
     return sim.run(sc, controller, plant, World(sc), record_predictions=record_predictions,
                    progress=progress, on_step=on_step)
@@ -75,18 +86,26 @@ def simulate(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
 def dock(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
          plant: str | Plant = "kinematic", config: MpcConfig | None = None,
          realtime: bool = False, record_predictions: bool = False,
-         progress: Callable[[float, float], None] | None = None) -> "Run":
+         progress: Callable[[float, float], None] | None = None, vessel=None,
+         bus: BusFaults | None = None, geodesy: str = "wgs84") -> "Run":
     """Dock a scenario in closed loop.
 
     Parameters
     ----------
     scenario : a :class:`Scenario`, or the path of a scenario file.
     solver : a name from ``SOLVER_NAMES`` (default ``"panoc"``) or a solver object.
-    plant : a name from ``autoberth.plants.PLANTS`` (default ``"kinematic"``) or a plant.
+    plant : a name from ``autoberth.plants.PLANTS`` (default ``"kinematic"``; ``"dynamic"``: the
+        boat in the scenario's wind and current behind the EVC rig) or a plant.
     config : controller settings (``MpcConfig``); default sizes and weights when None.
     realtime : give PANOC its wall-clock cap (``PanocSettings.REALTIME_CAP_MS``).
     record_predictions : keep each step's predicted horizon (for ``Run.save(animate=True)``).
     progress : called as ``progress(t, time_limit)`` after every step.
+    vessel : the vessel file (or ``VesselModel``) of the dynamic plant; default
+        ``vessels/cranchi-e41.toml``.
+    bus : ``plant="can"``: the bus faults (``autoberth.can_rig.BusFaults``: drop, delay, garbage,
+        silent_after, seed); None for a perfect bus.
+    geodesy : ``plant="can"``: ``"wgs84"`` (pymap3d, exact) or ``"equirectangular"`` (the
+        thesis's eqs. 3.30-3.33) between the local frame and latitude/longitude.
 
     Returns
     -------
@@ -95,12 +114,13 @@ def dock(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
     Raises
     ------
     autoberth.ScenarioError
-        A bad scenario file, or wind and current on a plant that ignores them.
+        A bad scenario or vessel file, or wind and current on a plant that ignores them.
     autoberth.PlanningError
         No path from the start.
     """
     return Run(simulate(scenario, solver=solver, plant=plant, config=config, realtime=realtime,
-                        record_predictions=record_predictions, progress=progress))
+                        record_predictions=record_predictions, progress=progress, vessel=vessel,
+                        bus=bus, geodesy=geodesy))
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,4 +1,4 @@
-"""autoberth command line: dock | bench | plan.
+"""autoberth command line: dock | plan | table | bench | suite | vessel | rig.
 
 Every user error ends in one line on stderr and a non-zero exit status, never a traceback:
 exit 1 = ran but did not dock (or made contact), exit 2 = bad input or no path.
@@ -58,6 +58,101 @@ def _check_solver(name: str, flag: str) -> None:
         raise CliError(f"{flag}: unknown solver {name!r}; choose one of {', '.join(SOLVER_NAMES)}")
 
 
+def _can_kwargs(args) -> dict:
+    """``simulate``'s CAN settings from dock's ``--bus-*`` and ``--geodesy`` flags (they imply,
+    and need, ``--plant can``); {} when none is given."""
+    import math
+
+    from .can_rig import MAX_DELAY_S, BusFaults
+
+    checks = (("--bus-drop", args.bus_drop, "a probability in [0, 1]", lambda x: 0 <= x <= 1),
+              ("--bus-delay", args.bus_delay, f"in [0, {MAX_DELAY_S:g}] s", lambda x: 0 <= x <= MAX_DELAY_S),
+              ("--bus-garbage", args.bus_garbage, "a probability in [0, 1]", lambda x: 0 <= x <= 1),
+              ("--bus-silent-at", args.bus_silent_at, "a time >= 0 s", lambda x: x >= 0),
+              ("--bus-seed", args.bus_seed, "an integer >= 0", lambda x: x >= 0))
+    given = [flag for flag, value, _, _ in checks if value is not None]
+    given += ["--geodesy"] if args.geodesy is not None else []
+    if not given:
+        return {}
+    plant = getattr(args, "plant", None)
+    if plant not in (None, "can"):
+        raise CliError(f"{given[0]}: is a setting of the CAN plant; add --plant can (got --plant {plant})")
+    for flag, value, need, ok in checks:
+        if value is not None and not (math.isfinite(value) and ok(value)):
+            raise CliError(f"{flag}: must be {need}, got {value:g}")
+    faults = BusFaults(drop=args.bus_drop or 0.0, delay=args.bus_delay or 0.0, garbage=args.bus_garbage or 0.0,
+                       silent_after=args.bus_silent_at, seed=args.bus_seed or 0)
+    return {"plant": "can", "bus": faults, "geodesy": args.geodesy or "wgs84"}
+
+
+def _bus_line(bus: dict) -> str:
+    """One line of a CAN run's bus counts (metrics.json's "bus")."""
+    return (f"bus: {sum(bus['sent'].values())} frames sent, {bus['dropped_total']} dropped, "
+            f"{bus['delayed_total']} delayed (max {1000 * bus['max_delay_s']:.0f} ms), "
+            f"{bus['garbage_ignored']} garbage ignored, {sum(bus['clipped'].values())} values clipped, "
+            f"{bus['stale_state_episodes']} stale-state episodes, {bus['watchdog_stops']} watchdog stops"
+            f"{'' if not bus['stop_reason'] else '; ended: ' + bus['stop_reason']}")
+
+
+def cmd_rig(args) -> int:
+    """The EVC rig side alone on a real bus (or python-can's virtual one), on the wall clock."""
+    import can
+
+    from .can_plant import BusOpenError, run_rig
+    from .vessel_model import VesselError
+
+    scenario = _load(args.scenario)
+    if args.duration is not None and not args.duration > 0:
+        raise CliError(f"--duration: must be > 0 s, got {args.duration:g}")
+    try:
+        counts = run_rig(scenario, interface=args.bus, channel=args.channel, underlying=args.underlying,
+                         vessel=args.vessel, geodesy=args.geodesy, duration=args.duration,
+                         log=lambda msg: print(msg, file=sys.stderr, flush=True))
+    except BusOpenError as exc:
+        raise CliError(f"--bus {args.bus} --channel {args.channel}: {exc}") from None
+    except (can.CanError, OSError, ValueError, VesselError) as exc:  # a bad vessel, a failing bus
+        raise CliError(f"rig: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
+    print(f"rig: sent {sum(counts['sent'].values())} state frames, received "
+          f"{sum(counts['received'].values())} setpoint frames, ignored {counts['garbage_ignored']} others")
+    return 0
+
+
+def _plant_kwargs(args) -> dict:
+    """``simulate``'s plant and vessel from dock's ``--plant`` and ``--vessel``, the vessel file
+    loaded (and so checked) before any simulation starts."""
+    from .plants import PLANTS
+    from .vessel_model import VesselError, load_vessel
+
+    plant = args.plant or "kinematic"
+    if plant not in PLANTS and plant != "can":
+        raise CliError(f"--plant: unknown plant {plant!r}; choose one of "
+                       f"{', '.join(dict.fromkeys([*PLANTS, 'can']))}")
+    if args.vessel is None:
+        return {"plant": plant}
+    if plant == "kinematic":
+        raise CliError("--vessel: the kinematic plant has no vessel (it is the MPC's own model); "
+                       "add --plant dynamic")
+    try:
+        return {"plant": plant, "vessel": load_vessel(args.vessel)}
+    except VesselError as exc:
+        raise CliError(str(exc)) from None
+
+
+def cmd_vessel(args) -> int:
+    """Print what a vessel file's boat can do beside the MPC's kinematic bounds."""
+    from .plant_report import capability, capability_table
+    from .vessel_model import VesselError, load_vessel
+
+    try:
+        vessel = load_vessel(args.file)
+    except VesselError as exc:
+        raise CliError(str(exc)) from None
+    print(f"{vessel.name} ({vessel.source}): the dynamic plant, measured open loop on its model")
+    print()
+    print("\n".join(capability_table(capability(vessel))))
+    return 0
+
+
 def cmd_dock(args) -> int:
     from .api import simulate
     from .outputs import write_outputs
@@ -67,8 +162,10 @@ def cmd_dock(args) -> int:
 
     _check_solver(args.solver, "--solver")
     scenario = _load(args.scenario)
+    can_kwargs = _can_kwargs(args)
+    plant_kwargs = _plant_kwargs(args)
     try:
-        check_environment(scenario, "kinematic")
+        check_environment(scenario, can_kwargs.get("plant", plant_kwargs["plant"]))
     except ScenarioError as exc:
         raise CliError(str(exc)) from None
     out = _out_dir(args.out)
@@ -76,7 +173,8 @@ def cmd_dock(args) -> int:
         task = bar.add_task(f"docking {scenario.name}", total=scenario.goal.time_limit)
         try:
             run = simulate(scenario, solver=args.solver, realtime=args.realtime, record_predictions=args.animate,
-                           progress=lambda t, total: bar.update(task, completed=t))
+                           progress=lambda t, total: bar.update(task, completed=t),
+                           **{**plant_kwargs, **can_kwargs})
         except PlanningError as exc:
             raise CliError(f"{args.scenario}: {exc}") from None
     m = write_outputs(run, out, animate=args.animate)
@@ -87,6 +185,14 @@ def cmd_dock(args) -> int:
           f" min clearance {m['min_clearance_m']:.2f} m;"
           f" solve median {sm['median']:.2f} ms, p95 {sm['p95']:.2f} ms, max {sm['max']:.2f} ms;"
           f" {m['solver_failures']} solver failures; outputs in {args.out}")
+    if m.get("bus"):
+        print(_bus_line(m["bus"]))
+    if m.get("rig") and m.get("velocity_mismatch"):
+        rms, env = m["velocity_mismatch"]["rms"], m["environment"]
+        print(f"plant: wind {env['wind_speed_mps']:g} m/s from {env['wind_from_deg']:.0f} deg, current "
+              f"({env['current_mps'][0]:g}, {env['current_mps'][1]:g}) m/s; command - actual velocity RMS "
+              f"u {rms[0]:.3f} m/s, v {rms[1]:.3f} m/s, r {rms[2]:.3f} rad/s; rig saturated "
+              f"{sum(m['rig']['saturated_ticks'].values())} of {m['rig']['ticks']} ticks")
     if m["collision"]:
         print(f"{scenario.name}: hull contact (min clearance {m['min_clearance_m']:.3f} m)", file=sys.stderr)
         return EXIT_NOT_DOCKED
@@ -270,7 +376,30 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--solver", default="panoc", help=f"one of {', '.join(SOLVER_NAMES)} (default panoc)")
     d.add_argument("--realtime", action="store_true", help=REALTIME_HELP)
     d.add_argument("--animate", action="store_true", help="also write run.gif")
+    d.add_argument("--plant", default=None, metavar="NAME",
+                   help="kinematic (default: the MPC's own model), dynamic (the boat in wind and "
+                        "current behind the EVC rig) or can (the dynamic plant behind a CAN bus)")
+    d.add_argument("--vessel", default=None, metavar="FILE",
+                   help="vessel file of the dynamic plant (default vessels/cranchi-e41.toml)")
+    bus = d.add_argument_group("the CAN plant (--plant can; docs/can.md)")
+    bus.add_argument("--bus-drop", type=float, metavar="P", help="probability that a frame is lost")
+    bus.add_argument("--bus-delay", type=float, metavar="S", help="largest extra latency of a frame (s, <= 0.2)")
+    bus.add_argument("--bus-garbage", type=float, metavar="P", help="probability of a random frame after each frame")
+    bus.add_argument("--bus-silent-at", type=float, metavar="T", help="simulated time (s) the state frames stop")
+    bus.add_argument("--bus-seed", type=int, metavar="S", help="seed of the bus faults (default 0)")
+    bus.add_argument("--geodesy", choices=("wgs84", "equirectangular"), default=None,
+                     help="local frame <-> lat/lon: pymap3d's WGS-84 (default) or the thesis's formula")
     d.set_defaults(func=cmd_dock)
+    r = sub.add_parser("rig", help="the EVC rig side alone on a CAN bus (hardware or another program)")
+    r.add_argument("scenario", help="scenario TOML file (the harbor's origin and the start pose)")
+    r.add_argument("--bus", default="socketcan", help="python-can interface (default socketcan)")
+    r.add_argument("--channel", default="can0", help="interface channel (default can0)")
+    r.add_argument("--underlying", default="auto", choices=("auto", "dynamic", "kinematic"),
+                   help="the plant the rig drives (default: the dynamic plant)")
+    r.add_argument("--vessel", default=None, help="vessel file of the dynamic plant")
+    r.add_argument("--geodesy", choices=("wgs84", "equirectangular"), default="wgs84")
+    r.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S s (default: Ctrl-C)")
+    r.set_defaults(func=cmd_rig)
     b = sub.add_parser("bench", help="paired solver benchmark on the same problems")
     b.add_argument("scenarios", nargs="+", help="scenario TOML files")
     b.add_argument("--solvers", default=",".join(DEFAULT_SOLVERS),
@@ -302,6 +431,10 @@ def build_parser() -> argparse.ArgumentParser:
     su.add_argument("--timeout", type=float, default=600.0, metavar="S",
                     help="wall-clock seconds per run before it counts as failed (default 600)")
     su.set_defaults(func=cmd_suite)
+    ve = sub.add_parser("vessel", help="what a vessel file's boat can do, beside the MPC's bounds")
+    ve.add_argument("file", nargs="?", default=None, metavar="FILE",
+                    help="vessel file (default vessels/cranchi-e41.toml)")
+    ve.set_defaults(func=cmd_vessel)
     p = sub.add_parser("plan", help="print the planned path of a scenario")
     p.add_argument("scenario")
     p.set_defaults(func=cmd_plan)
