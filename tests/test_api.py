@@ -3,6 +3,7 @@ import ast
 import json
 import re
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -160,6 +161,7 @@ def test_controller_step_is_supervisor_builder_solve():
 
 
 def test_run_metrics_count_time_in_each_mode():
-    m = autoberth.dock(ROOT / "scenarios" / "reverse-berth.toml").metrics()
-    assert set(m["time_in_mode_s"]) == {"staging", "astern"}
+    sc = autoberth.load_scenario(ROOT / "scenarios" / "reverse-berth.toml")
+    m = autoberth.dock(replace(sc, goal=replace(sc.goal, approach="stern"))).metrics()
+    assert set(m["time_in_mode_s"]) == {"transit", "staging", "astern"}
     assert sum(m["time_in_mode_s"].values()) == pytest.approx(m["steps"] * 0.25)

@@ -22,7 +22,7 @@ def realistic_p(sizes: Sizes = SIZES, *, eta0=(0.0, 0.0, 0.0), nu_prev=(1.0, 0.0
     lay = ParamLayout(sizes)
     weights = ocp.weights_vector(obstacle=10, boundary=10, moving=50, cte=1, nu_u=1, nu_v=5,
                                  nu_r=5, acc_u=5, acc_v=5, acc_r=20, sway_acc=0.1,
-                                 terminal_pos=10, terminal_psi=20)
+                                 terminal_pos=10, terminal_psi=20, hull=30, stage_psi=3)
     boundary = lay.empty("boundary")
     for i, (a_x, a_y, b) in enumerate(_box(-15, 60, -15, 20)):
         boundary[i] = ocp.BOUNDARY.encode(normal=(a_x, a_y), offset=b)

@@ -153,7 +153,7 @@ def test_started_the_wrong_way_round_it_turns_back_then_docks(small, supervisor)
     assert kinds.index("turn_back") < kinds.index("turned_back")
     astern = float(np.sum(np.maximum(-run.nu[:-1, 0], 0.0)) * run.dt)
     assert astern < 5.0  # it turned round instead of backing all the way
-    assert run.modes[0] == "turn" and run.modes[-1] == "approach"
+    assert run.modes[0] == "turn" and run.modes[-1] in ("approach", "astern", "sideways")
 
 
 def test_a_turn_back_that_cannot_finish_is_given_up_and_not_retried_at_once(small, supervisor):
@@ -168,9 +168,13 @@ def test_a_turn_back_that_cannot_finish_is_given_up_and_not_retried_at_once(smal
 
 
 def test_a_stern_first_berth_stages_then_backs_in():
-    run = simulate(load_scenario(SCENARIOS / "reverse-berth.toml"))
+    sc = load_scenario(SCENARIOS / "reverse-berth.toml")
+    run = simulate(replace(sc, goal=replace(sc.goal, approach="stern")))
     assert run.docked
     modes = [m for i, m in enumerate(run.modes) if i == 0 or run.modes[i - 1] != m]
-    assert modes == ["staging", "astern"]
+    assert modes == ["transit", "staging", "astern"]
     changes = [e["detail"] for e in run.events if e["event"] == "mode"]
-    assert changes == ["staging -> astern"]
+    assert changes == ["transit -> staging", "staging -> astern"]
+    # backed in: the last leg is sailed astern, bow out
+    astern = run.nu[:-1][np.array(run.modes) == "astern"]
+    assert np.median(astern[:, 0]) < 0

@@ -33,7 +33,9 @@ def test_compare_names_where_a_run_parts():
     assert golden.compare(new, old).startswith("parts from the golden run at t = 2.50 s (row 10): y")
     assert golden.compare({**old, "reason": "contact"}, old) == (
         "ended with 'contact' against the golden run's 'docked'")
-    assert golden.compare({**old, "rows": old["rows"][:-1]}, old).startswith("247 rows against")
+    n = len(old["rows"])
+    assert golden.compare({**old, "rows": old["rows"][:-1]}, old) == (
+        f"{n - 1} rows against the golden run's {n}")
 
 
 def test_the_same_run_twice_writes_the_same_bytes(tmp_path):

@@ -99,7 +99,7 @@ small_sizes = st.builds(Sizes, horizon=st.integers(1, 6), dt=st.floats(0.05, 1.0
 
 def block_shapes(sizes):
     return dict(eta0=(NX,), nu_prev=(NU,), eta_f=(NX,), nu_ref=(NU,), nu_min=(NU,), nu_max=(NU,),
-                weights=(len(WEIGHT_NAMES),), boundary=(sizes.n_boundary, BOUNDARY_ROW),
+                weights=(len(WEIGHT_NAMES),), hull_half=(2,), boundary=(sizes.n_boundary, BOUNDARY_ROW),
                 static=(sizes.n_static, STATIC_SLOT), moving=(sizes.n_moving, MOVING_SLOT),
                 path=(sizes.n_path, 2))
 
@@ -152,7 +152,7 @@ def test_slices_are_disjoint_and_cover_the_vector(sizes):
 
 
 def test_slices_match_the_default_sizes():
-    assert LAY.size == 340
+    assert LAY.size == 552
     assert LAY["weights"] == slice(18, 18 + len(WEIGHT_NAMES))
     assert LAY["path"].stop == LAY.size
 
@@ -365,7 +365,7 @@ def test_static_term_does_not_depend_on_time():
 # ----------------------------------------------------------------------------------------------
 
 def square_boundary(p, lo=0.0, hi=100.0):
-    rows = [(1, 0, hi, 1), (-1, 0, -lo, 1), (0, 1, hi, 1), (0, -1, -lo, 1)]
+    rows = [(1, 0, hi, 1, 0, 0), (-1, 0, -lo, 1, 0, 0), (0, 1, hi, 1, 0, 0), (0, -1, -lo, 1, 0, 0)]
     for i, row in enumerate(rows):
         p = set_row(p, "boundary", i, BOUNDARY_ROW, row)
     return p
@@ -395,9 +395,9 @@ def test_boundary_counts_each_reference_point():
 
 def test_boundary_rows_switched_off_or_unused_contribute_zero():
     p = square_boundary(blank_params(boundary=W))
-    off = set_row(p, "boundary", 4, BOUNDARY_ROW, (1, 0, 10, 0))  # would cut x > 10, but is off
+    off = set_row(p, "boundary", 4, BOUNDARY_ROW, (1, 0, 10, 0, 0, 0))  # would cut x > 10, but is off
     assert state((50, 50, 0), 1, off) == 0.0
-    assert state((50, 50, 0), 1, set_row(p, "boundary", 4, BOUNDARY_ROW, (1, 0, 10, 1))) > 0
+    assert state((50, 50, 0), 1, set_row(p, "boundary", 4, BOUNDARY_ROW, (1, 0, 10, 1, 0, 0))) > 0
 
 
 # ----------------------------------------------------------------------------------------------
@@ -665,7 +665,7 @@ def test_single_shooting_cost_is_the_sum_of_the_pieces():
     p = with_ellipse(5, 1, 0.5, 0, 4, 2, 0.1)
     p = set_row(p, "static", 0, STATIC_SLOT, box_slot(8, 12, -3, 3, scale=1e-3))
     w = ocp.weights_vector(obstacle=1, boundary=1, moving=2, cte=1, nu_u=1, nu_v=5, nu_r=5, acc_u=5,
-                           acc_v=5, acc_r=20, sway_acc=0.1, terminal_pos=10, terminal_psi=20)
+                           acc_v=5, acc_r=20, sway_acc=0.1, terminal_pos=10, terminal_psi=20, hull=30, stage_psi=3)
     p = set_block(with_offset(square_boundary(set_block(p, "weights", w), -5, 15), 4.0), "eta_f", (20, 3, 0.2))
     u = np.asarray(FORM.unscale(rng.uniform(0, 1, SIZES.n_decision), p)).ravel()
     traj = FORM.rollout(u, p)
@@ -684,7 +684,9 @@ def test_slot_encodings_place_each_field_by_name():
     assert row.tolist() == [1, 2, 3, 4, 5, 6, 7, 1]  # on defaults to 1
     assert ocp.MOVING.empty(2)[:, ocp.MOVING["semi_axes"]].tolist() == [[1, 1], [1, 1]]
     assert ocp.MOVING.empty(2)[:, ocp.MOVING.offset("on")].tolist() == [0, 0]
-    assert ocp.STATIC.width == ocp.HALFSPACES_PER_OBSTACLE * ocp.HALFSPACE.width + 2
+    # half-spaces, scale, on; circle_pad, corner_scale, 4 vertices, margin, vertex_scale
+    assert ocp.STATIC.width == ocp.HALFSPACES_PER_OBSTACLE * ocp.HALFSPACE.width + 2 + 12
+    assert ocp.STATIC.empty(1)[0, ocp.STATIC.offset("corner_scale")] == 0.0  # hull terms off
     with pytest.raises(ValueError, match="missing"):
         ocp.BOUNDARY.encode(normal=(1, 0))
     with pytest.raises(ValueError, match="needs 2 numbers"):
@@ -708,3 +710,58 @@ def test_the_rust_layout_is_emitted_from_the_encodings():
     native = (ROOT / "rust" / "autoberth-solver" / "src" / "native.rs").read_text()
     import re
     assert not re.search(r"\bs\[\d+\]|row\[\d\]|STATIC_SLOT - 1", native), "a magic slot index in native.rs"
+
+
+# ----------------------------------------------------------------------------------------------
+# The real hull rectangle (Formulation.hull_terms)
+# ----------------------------------------------------------------------------------------------
+
+def hull_slot(vertices, margin):
+    """A static slot with only the hull terms on: the polygon grown by ``margin``."""
+    from autoberth.problem import StaticSlots
+
+    return StaticSlots([np.asarray(vertices, float)], circle_pads=[margin], margins=[margin],
+                       hull_half=(6.25, 1.95)).encoded[0]
+
+
+def hull_params(slot, **weights):
+    p = blank_params(hull=1.0, **weights)
+    p = set_block(p, "hull_half", (6.25, 1.95))
+    return set_row(p, "static", 0, STATIC_SLOT, slot)
+
+
+def test_hull_terms_are_zero_when_the_hull_keeps_the_margin():
+    pier = [(0, 10), (40, 10), (40, 18), (0, 18)]
+    p = hull_params(hull_slot(pier, 0.5))
+    # hull along the pier's south face, its side 0.6 m off (beyond the 0.5 m margin)
+    assert state((20, 10 - 1.95 - 0.6, 0), 1, p) == 0.0
+    # 0.4 m off: inside the margin, the term is on
+    assert state((20, 10 - 1.95 - 0.4, 0), 1, p) > 0.0
+
+
+def test_a_pier_corner_poking_into_the_hull_side_is_seen():
+    # a small square dolphin whose corner reaches 0.2 m into the margin beside the hull's side,
+    # midships: no hull corner is near it, and a circle at -L/3, 0, +L/3 would see it only there
+    dolphin = [(-1, 2.25), (1, 2.25), (1, 4.25), (-1, 4.25)]
+    p = hull_params(hull_slot(dolphin, 0.5))
+    near, far = state((2.0, 0, 0), 1, p), state((2.0, -1.0, 0), 1, p)
+    assert near > 0.0 and far == 0.0
+    # deeper is costlier
+    assert state((2.0, 0.2, 0), 1, p) > near
+
+
+def test_a_hull_corner_inside_an_obstacle_is_seen_and_costs_more_deeper():
+    rock = [(6.0, 1.5), (9.0, 1.5), (9.0, 4.0), (6.0, 4.0)]
+    p = hull_params(hull_slot(rock, 0.5))
+    # bow-port corner at (6.25, 1.95): inside the rock, so the corner test is on
+    costs = [state((x, 0, 0), 1, p) for x in (0.0, 0.5, 1.0)]
+    assert 0 < costs[0] < costs[1] < costs[2]
+
+
+def test_boundary_rows_with_hull_on_hold_the_corners_inside():
+    row = ocp.BOUNDARY.encode(normal=(1, 0), offset=100.0, corner_pad=0.0, hull_on=1.0)
+    p = set_block(blank_params(hull=1.0), "hull_half", (6.25, 1.95))
+    p = set_row(p, "boundary", 0, BOUNDARY_ROW, row)
+    # the centre and the circles' points are inside x <= 100, the bow corners 0.25 m out
+    assert state((94.0, 50, 0), 1, p) == pytest.approx(2 * 0.25 ** 2, rel=1e-12)
+    assert state((93.0, 50, 0), 1, p) == 0.0

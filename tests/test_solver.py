@@ -30,8 +30,8 @@ BACKENDS = ("native", "casadi")
 NU_MIN = np.array([-1.0, -0.5, -0.25])
 NU_MAX = np.array([2.5, 0.5, 0.25])
 WEIGHTS = dict(obstacle=10, boundary=10, moving=50, cte=1, nu_u=1, nu_v=5, nu_r=5, acc_u=5, acc_v=5,
-               acc_r=20, sway_acc=0.1, terminal_pos=10, terminal_psi=20)
-TERMS = ("obstacle", "boundary", "moving", "cte")  # the state terms that need geometry to be live
+               acc_r=20, sway_acc=0.1, terminal_pos=10, terminal_psi=20, hull=30, stage_psi=3)
+TERMS = ("obstacle", "boundary", "moving", "cte", "hull")  # the state terms that need geometry to be live
 
 
 # ----------------------------------------------------------------------------------------------
@@ -50,15 +50,23 @@ def halfspaces(vertices):
     return np.array(rows)
 
 
-def static_slot(vertices, on=1.0):
-    """A static slot: 3 or 4 half-spaces (triangles repeat an edge), size scale, on flag."""
+def static_slot(vertices, on=1.0, circle_pad=0.0, margin=None):
+    """A static slot: 3 or 4 half-spaces (triangles repeat an edge), size scale, on flag; with
+    ``margin``, the hull terms on (the half-spaces are then the polygon grown by the margin)."""
     vertices = np.asarray(vertices, dtype=float)
     rows = halfspaces(vertices)
     assert len(rows) in (3, 4)
+    verts = vertices
     if len(rows) == 3:
         rows = np.r_[rows, rows[:1]]
+        verts = np.r_[vertices, vertices[:1]]
     diam = max(np.linalg.norm(a - b) for a in vertices for b in vertices)
-    return ocp.STATIC.encode(halfspaces=rows, scale=(2.0 / diam) ** 6, on=on)
+    if margin is None:
+        return ocp.STATIC.encode(halfspaces=rows, scale=(2.0 / diam) ** 6, on=on, circle_pad=circle_pad)
+    rows = rows + np.c_[np.zeros((4, 2)), np.full(4, margin)]
+    return ocp.STATIC.encode(halfspaces=rows, scale=(2.0 / diam) ** 6, on=on, circle_pad=circle_pad,
+                             corner_scale=(2.0 / (diam + 2 * margin)) ** 6, vertices=verts,
+                             margin=margin, vertex_scale=1e-4)
 
 
 def ellipse_points(rng, centre, a, b, n, jitter=0.25):
@@ -93,11 +101,15 @@ def pack(*, static=(), moving=(), boundary=(), path=None, eta0=(0, 0, 0), nu_pre
         path = np.c_[np.linspace(0, 20, SIZES.n_path), np.linspace(0, 3, SIZES.n_path)]
     return LAY.pack(eta0=eta0, nu_prev=nu_prev, eta_f=eta_f, nu_ref=nu_ref, nu_min=NU_MIN,
                     nu_max=NU_MAX, weights=ocp.weights_vector(**(weights or WEIGHTS)),
-                    ref_offset=12.5 / 3, boundary=bnd, static=sta, moving=mov, path=path)
+                    ref_offset=12.5 / 3, hull_half=(6.25, 1.95), boundary=bnd, static=sta,
+                    moving=mov, path=path)
 
 
-def boundary_rows_of(vertices):
-    return np.c_[halfspaces(vertices), np.ones(len(vertices))]
+def boundary_rows_of(vertices, corner_pad=None):
+    """Boundary rows; with ``corner_pad``, the hull corners held inside too."""
+    extra = {} if corner_pad is None else {"corner_pad": corner_pad, "hull_on": 1.0}
+    return np.array([ocp.BOUNDARY.encode(normal=(ax, ay), offset=b, **extra)
+                     for ax, ay, b in halfspaces(vertices)])
 
 
 def realistic_params():
@@ -119,7 +131,8 @@ def random_params(rng):
     n_edges = int(rng.integers(4, SIZES.n_boundary + 1))
     bnd = LAY.empty("boundary")
     bnd[:n_edges] = boundary_rows_of(ellipse_points(rng, (10, 0), rng.uniform(25, 40),
-                                                    rng.uniform(18, 30), n_edges, jitter=0.1))
+                                                    rng.uniform(18, 30), n_edges, jitter=0.1),
+                                     corner_pad=rng.uniform(-1, 3) if rng.uniform() < 0.7 else None)
     if n_edges < SIZES.n_boundary and rng.uniform() < 0.5:
         bnd[n_edges] = ocp.BOUNDARY.encode(normal=rng.uniform(-1, 1, 2), offset=rng.uniform(-1, 1),
                                            on=0.0)  # a dead row with junk in it
@@ -131,10 +144,13 @@ def random_params(rng):
             centre = rng.uniform([-5, -12], [25, 12])
             verts = ellipse_points(rng, centre, rng.uniform(1.5, 8), rng.uniform(1.5, 8),
                                    int(rng.choice([3, 4])))
-            sta[n] = static_slot(verts)
+            hull = rng.uniform() < 0.7
+            sta[n] = static_slot(verts, circle_pad=rng.uniform(-0.5, 2.5),
+                                 margin=rng.uniform(0.0, 0.8) if hull else None)
         elif rng.uniform() < 0.3:
-            junk = rng.uniform(-10, 10, ocp.STATIC.offset("on"))  # every field before the on flag
-            sta[n] = ocp.STATIC.encode(halfspaces=junk[:-1], scale=junk[-1], on=0.0)
+            junk = rng.uniform(-10, 10, ocp.STATIC.width)
+            junk[ocp.STATIC.offset("on")] = 0.0  # junk in every field, the slot off
+            sta[n] = junk
     # moving: 1..2 live ellipses; dead slots keep a = b = 1 and junk elsewhere
     mov = LAY.empty("moving")
     live = rng.choice(SIZES.n_moving, size=int(rng.integers(1, 3)), replace=False)
@@ -175,7 +191,17 @@ def active_params(rng, z):
     q = reference_points(traj[k])[int(rng.integers(0, 3))]
     slot = static_slot(rectangle(q + rng.uniform(-0.5, 0.5, 2), rng.uniform(3, 6), rng.uniform(2, 4),
                                  rng.uniform(-np.pi, np.pi)))
-    start = lay["static"].start + int(rng.integers(0, SIZES.n_static)) * STATIC_SLOT
+    slot_a, slot_b = (int(i) for i in rng.choice(SIZES.n_static, size=2, replace=False))
+    start = lay["static"].start + slot_a * STATIC_SLOT
+    p[start:start + STATIC_SLOT] = slot
+    # a small buoy on the hull's side at another stage, hull terms on: its vertices fall inside
+    # the hull rectangle and a corner inside its grown shape
+    k = int(rng.integers(3, N))
+    c, s_ = math.cos(traj[k, 2]), math.sin(traj[k, 2])
+    side = traj[k, :2] + rng.uniform(-5, 5) * np.array([c, s_]) + 2.2 * np.array([-s_, c])
+    slot = static_slot(rectangle(side, rng.uniform(0.6, 1.5), rng.uniform(0.6, 1.5), rng.uniform(-np.pi, np.pi)),
+                       margin=rng.uniform(0.2, 0.8), circle_pad=rng.uniform(0, 2))
+    start = lay["static"].start + slot_b * STATIC_SLOT
     p[start:start + STATIC_SLOT] = slot
     # an ellipse whose predicted centre passes near the boat at step k
     k = int(rng.integers(1, N + 1))
@@ -192,7 +218,8 @@ def active_params(rng, z):
     d /= np.linalg.norm(d)
     b = float(d @ traj[-1, :2]) - 1.0
     start = lay["boundary"].start + int(rng.integers(0, SIZES.n_boundary)) * BOUNDARY_ROW
-    p[start:start + BOUNDARY_ROW] = ocp.BOUNDARY.encode(normal=d, offset=b)
+    p[start:start + BOUNDARY_ROW] = ocp.BOUNDARY.encode(normal=d, offset=b, corner_pad=rng.uniform(0, 2),
+                                                        hull_on=1.0)
     return p
 
 

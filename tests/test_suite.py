@@ -179,8 +179,7 @@ def test_the_rows_of_a_suite(local_suite):
     assert small["fallbacks_controlled_stop"] == m["fallbacks"]["controlled_stop"]
     assert small["events_count"] == len(m["events"]) and "events" not in small
     assert small["max_abs_accel_u"] == m["max_abs_accel"][0]
-    assert sum(small[f"time_in_mode_s_{k}"] for k in ("transit", "approach", "staging", "astern",
-                                                        "turn", "hold")) == pytest.approx(m["steps"] * 0.25)
+    assert sum(small[f"time_in_mode_s_{k}"] for k in suite._MODES) == pytest.approx(m["steps"] * 0.25)
     assert 0 < small["cross_track_rms_m"] <= small["cross_track_max_m"] < 5
     assert 0 < small["accel_rms_ms2"] <= small["accel_max_ms2"]
     assert small["accel_max_ms2"] >= max(m["max_abs_accel"][:2]) - 1e-12

@@ -13,6 +13,7 @@ import numpy as np
 
 from . import geometry
 from .scenario import Scenario, Traffic
+from .plant_report import metrics_extras
 from .sim import RunResult
 
 __all__ = [
@@ -100,6 +101,47 @@ def clearance_series(run: RunResult) -> tuple[np.ndarray, np.ndarray]:
     return total, per_vessel
 
 
+def margin_series(run: RunResult) -> np.ndarray:
+    """(K,) the real hull's clearance beyond the margin it must keep, per row: to every
+    obstacle ``safety_margin``, or what the berth pose itself leaves when that is less (its own
+    pier), and the same to the boundary (``approach.berth_requirements``). >= 0: the margin
+    held. Measured on the harbor in force at each row."""
+    from .approach import berth_requirements
+
+    sc = run.scenario
+    eta = np.asarray(run.eta, dtype=float).reshape(-1, 3)
+    out = np.empty(len(eta))
+    cache: dict[int, tuple] = {}
+    for k in range(len(eta)):
+        harbor = run.harbor_at(k)
+        if id(harbor) not in cache:
+            cache[id(harbor)] = berth_requirements(sc, harbor)
+        req, req_boundary = cache[id(harbor)]
+        hull = _hull(sc, eta[k])
+        values = [geometry.boundary_clearance(hull, harbor.boundary) - req_boundary]
+        if harbor.obstacles:
+            values.extend(geometry.obstacle_clearances(hull, harbor) - req)
+        out[k] = min(values)
+    return out
+
+
+def swept_min_clearance(run: RunResult) -> float | None:
+    """The smallest clearance between the rows too: the hull interpolated at ``sim.SUBSTEPS``
+    poses per control step (``sim.swept_clearance``), where a short contact cannot hide."""
+    from .sim import SUBSTEPS, swept_clearance
+
+    eta = np.asarray(run.eta, dtype=float).reshape(-1, 3)
+    if len(eta) == 0:
+        return None
+    v = run.scenario.vessel
+    best = np.inf
+    for k in range(1, len(eta)):
+        c = swept_clearance(v, eta[k - 1], eta[k], run.harbor_at(k), run.traffic_at(k - 1), run.dt,
+                            SUBSTEPS, traffic_end=run.traffic_at(k))
+        best = min(best, c)
+    return _num(best) if np.isfinite(best) else None
+
+
 def final_errors(run: RunResult) -> tuple[float | None, float | None]:
     """Final position error (m) and absolute, wrap-safe heading error (deg) to the goal pose."""
     if len(run.t) == 0:
@@ -143,6 +185,14 @@ def _max_abs_accel(t: np.ndarray, nu: np.ndarray) -> list[float | None]:
         return [None, None, None]
     acc = np.diff(applied, axis=0)[ok] / dt[ok, None]
     return [_num(a) for a in np.max(np.abs(acc), axis=0)]
+
+
+def _top_speed(run: RunResult, nu: np.ndarray) -> float | None:
+    """m/s over ground: the largest |(u, v)| the boat moved at (measured when the plant reports
+    it, else the applied commands; the final zero row left out)."""
+    measured = np.asarray(getattr(run, "nu_actual", np.zeros((0, 3))), dtype=float).reshape(-1, 3)
+    vel = measured if len(measured) == len(nu) and len(nu) else nu[:-1]
+    return _num(np.max(np.hypot(vel[:, 0], vel[:, 1]))) if len(vel) else None
 
 
 def compute_metrics(run: RunResult, clearances: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
@@ -205,5 +255,17 @@ def compute_metrics(run: RunResult, clearances: tuple[np.ndarray, np.ndarray] | 
         "time_held_s": _num(getattr(run, "time_held_s", 0.0)),
         "events": [{"t": _num(e["t"]), "event": str(e["event"]), "detail": str(e["detail"])}
                    for e in getattr(run, "events", [])],
+        "top_speed_mps": _top_speed(run, nu),
+        "speed_limit_mps": _num(sc.harbor.speed_limit),
+        "min_margin_clearance_m": _num(np.min(margin_series(run))) if len(t) else None,
+        "min_clearance_swept_m": swept_min_clearance(run),
+        "settle": {"started_s": _num(getattr(run, "settle_started_s", None)),
+                   "held_s": (_num(t[-1] - run.settle_started_s)
+                              if getattr(run, "settle_started_s", None) is not None else None)},
+        # plant="can": the bus's counts (docs/can.md; its underlying plant's stats left out); None otherwise
+        "bus": ({k: v for k, v in (getattr(run, "plant_stats", None) or {}).items() if k != "underlying"}
+                if run.plant == "can" else None),
+        # the dynamic plant: environment, the EVC rig's tracking, command vs actual velocity
+        **metrics_extras(run),
     }
     return m

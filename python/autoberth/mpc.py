@@ -18,7 +18,8 @@ import numpy as np
 
 from . import geometry, planner
 from .ocp import NU, WEIGHT_NAMES, Formulation, Sizes
-from .problem import MpcMap, ProblemSpec, build_map, build_parameters
+from .approach import plan_approach, route_maps
+from .problem import MpcMap, ProblemSpec, build_map, build_parameters, capped_bounds
 from .scenario import Harbor, Scenario, Traffic
 from .solvers.base import SolveOutcome, Solver, Status
 from .supervisor import Mode, ReplanRequest, Route, Supervisor, Targets
@@ -35,6 +36,8 @@ DEFAULT_WEIGHTS = MappingProxyType({
     "sway_acc": 0.05,  # Q_V, per (m/s^2)^2 of sway acceleration
     "terminal_pos": 20.0,  # Q_N, per m^2
     "terminal_psi": 200.0,  # Q_psi, on 2(1 - cos dpsi), at the berth
+    "hull": 3000.0,  # Q_H, the real hull rectangle's terms (~ depth^2)
+    "stage_psi": 0.0,  # Q_psi,k: off in transit; the supervisor sets it on a leg and in turns
 })
 
 
@@ -46,8 +49,8 @@ class MpcConfig:
     weights: Mapping[str, float] = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
     transit_psi_weight: float = 5.0  # Q_psi while transiting, towards the path direction
     final_approach: float = 2.0  # horizons' worth of cruise distance in which the berth heading rules
-    docked_speed: float = 0.2  # m/s: docked only when also slower than this
-    docked_yaw_rate: float = 0.05  # rad/s
+    docked_speed: float = 0.05  # m/s: at rest in the berth (then held for goal.settle_time)
+    docked_yaw_rate: float = 0.01  # rad/s
     reach_margin: float = 10.0  # m beyond the horizon's reach that obstacles stay in their slots
     stop_decel: tuple[float, float, float] = (0.4, 0.25, 0.15)  # m/s^2, m/s^2, rad/s^2
     replan_min_interval: float = 5.0  # s between re-plans (rate limit), map changes excepted
@@ -62,15 +65,34 @@ class MpcConfig:
     turn_back_deg: float = 120.0
     turned_back_deg: float = 30.0
     turn_back_timeout: float = 60.0  # s: a turn that cannot finish is given up, and not retried as long
+    # Progress supervision: no progress of stuck_distance m (see Supervisor) in stuck_time s asks
+    # for a re-plan with another approach; more than max_stuck of them end the run as "stuck". A
+    # hold longer than boxed_in_after s ends it as "boxed_in".
+    stuck_time: float = 30.0
+    stuck_distance: float = 1.0
+    max_stuck: int = 3
+    boxed_in_after: float = 150.0
+    # Speed caps (Supervisor.speed_cap): a slow zone (clearance d0 m, v0 m/s there, braking at
+    # a m/s^2 beyond) and a berthing speed (v0 m/s at the berth, braking at a m/s^2).
+    slow_zone: tuple[float, float, float] = (1.5, 0.5, 0.1)
+    berthing: tuple[float, float] = (0.15, 0.05)
+    approach_decel: float = 0.05  # m/s^2: the velocity reference brakes to a stop at this rate
+    point_weight: float = 2.0  # Q_CTE per m^2 when the path window is one point (Targets.point)
+    leg_psi_weight: float = 20.0  # Q_psi,k on an approach leg and in the turn at the staging point
 
     def __post_init__(self) -> None:
         for name in ("transit_psi_weight", "final_approach", "docked_speed", "docked_yaw_rate",
                      "reach_margin", "replan_min_interval", "blocked_persist", "blocked_lookahead",
                      "stopped_speed", "drift_limit", "hold_retry", "turn_back_deg", "turned_back_deg",
-                     "turn_back_timeout"):
+                     "turn_back_timeout", "stuck_time", "stuck_distance", "max_stuck", "boxed_in_after",
+                     "approach_decel", "point_weight", "leg_psi_weight"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"MpcConfig.{name} must be a finite number >= 0, got {value!r}")
+        for name, n in (("slow_zone", 3), ("berthing", 2)):
+            value = getattr(self, name)
+            if len(value) != n or not all(math.isfinite(a) and a > 0 for a in value):
+                raise ValueError(f"MpcConfig.{name} must be {n} finite numbers > 0, got {value!r}")
         if len(self.stop_decel) != 3 or not all(math.isfinite(a) and a > 0 for a in self.stop_decel):
             raise ValueError(f"MpcConfig.stop_decel must be 3 finite numbers > 0, got {self.stop_decel!r}")
         unknown = set(self.weights) - set(WEIGHT_NAMES)
@@ -113,10 +135,17 @@ class PlanKeeper:
         self.fallbacks = dict.fromkeys(self.FALLBACKS, 0)
         self.failures = 0
 
-    def solve(self, p: np.ndarray, nu_prev: np.ndarray, gentle: bool) -> StepResult:
+    def solve(self, p: np.ndarray, nu_prev: np.ndarray, gentle: bool, bounds=None,
+              speed_cap: float = math.inf) -> StepResult:
         """One step: solve, choose the plan, and the command. ``gentle``: change the command
-        by at most the stop deceleration (a hold is a controlled stop)."""
+        by at most the stop deceleration (a hold is a controlled stop). ``bounds``: this step's
+        (nu_min, nu_max) when tighter than the vessel's; ``speed_cap``: the command's speed over
+        ground, sqrt(u^2 + v^2), never exceeds it."""
+        if bounds is not None:
+            self.nu_min, self.nu_max = (np.asarray(b, float) for b in bounds)
         shifted = self._shifted()
+        if shifted is not None:
+            shifted = np.clip(shifted, self.nu_min, self.nu_max)
         warm = shifted if shifted is not None else np.tile(np.clip(nu_prev, self.nu_min, self.nu_max),
                                                             (self.horizon, 1))
         try:
@@ -128,6 +157,9 @@ class PlanKeeper:
         if fallback:
             self.fallbacks[fallback] += 1
         nu = np.clip(self.plan[0], self.nu_min, self.nu_max)
+        speed = math.hypot(nu[0], nu[1])
+        if speed > speed_cap:
+            nu = np.array([nu[0] * speed_cap / speed, nu[1] * speed_cap / speed, nu[2]])
         if gentle:
             dv = self.stop_decel * self.dt
             nu = nu_prev + np.clip(nu - nu_prev, -dv, dv)
@@ -188,9 +220,11 @@ class PlanKeeper:
         return np.clip(np.sign(nu_prev) * np.maximum(np.abs(nu_prev) - dv, 0.0), self.nu_min, self.nu_max)
 
 
-def plan_route(scenario: Scenario, harbor: Harbor, start_xy, traffic: Sequence[Traffic] = (),
-               avoid: Sequence[int] = ()) -> Route:
-    """Plan a route from ``start_xy`` to the berth, the vessels in ``avoid`` as obstacles.
+def plan_route(scenario: Scenario, harbor: Harbor, start_eta, traffic: Sequence[Traffic] = (),
+               avoid: Sequence[int] = (), exclude: Sequence[tuple[str, float]] = ()) -> Route:
+    """Plan a route from ``start_eta`` (x, y and, when given, the heading) to the berth: the
+    cheapest feasible approach (:mod:`autoberth.approach`) not in ``exclude``, the vessels in
+    ``avoid`` as obstacles.
 
     Raises ``planner.PlanningError`` (or ValueError) when there is no path.
     """
@@ -201,9 +235,11 @@ def plan_route(scenario: Scenario, harbor: Harbor, start_xy, traffic: Sequence[T
                             tuple(map(tuple, geometry.vessel_box(traffic[i]))) for i in avoid),
                         safety_margin=harbor.safety_margin,
                         obstacle_names=tuple(names) + tuple(traffic[i].name or f"vessel {i}" for i in avoid))
-    pmap = planner.padded_map(harbor, scenario.vessel)
-    path = planner.plan_path(pmap, np.asarray(start_xy, float)[:2], scenario.goal.pose[:2])
-    return Route.from_path(path, scenario)
+    start = np.asarray(start_eta, float).ravel()
+    if start.size == 2:
+        start = np.array([*start, scenario.start[2]])
+    return Route.from_plan(plan_approach(scenario, harbor, route_maps(harbor, scenario.vessel), start[:3],
+                                         exclude=exclude), scenario)
 
 
 class Controller:
@@ -222,8 +258,10 @@ class Controller:
         self.spec = ProblemSpec.of(scenario, self.config)
         self.map: MpcMap = build_map(scenario.harbor, scenario)
         route = (Route.from_path(path, scenario) if path is not None
-                 else Route.from_path(planner.plan_path(self.map.planner_map, scenario.start[:2],
-                                                        scenario.goal.pose[:2]), scenario))
+                 else Route.from_plan(plan_approach(scenario, scenario.harbor,
+                                                    route_maps(scenario.harbor, scenario.vessel),
+                                                    scenario.start),
+                                      scenario))
         self.supervisor = Supervisor(scenario, self.config, route)
         v = scenario.vessel
         self.keeper = PlanKeeper(solver, self.form, v.nu_min, v.nu_max, self.config.stop_decel)
@@ -233,7 +271,9 @@ class Controller:
         self._replan_if_asked(snap)
         targets = self.supervisor.targets(snap)
         p = build_parameters(snap, targets, self.map, self.spec)
-        res = self.keeper.solve(p, snap.nu, gentle=targets.mode is Mode.HOLD)
+        res = self.keeper.solve(p, snap.nu, gentle=targets.mode is Mode.HOLD,
+                                bounds=capped_bounds(self.spec, targets.speed_cap),
+                                speed_cap=targets.speed_cap)
         return replace(res, mode=targets.mode)
 
     def targets(self, snap: Snapshot) -> Targets:
@@ -249,7 +289,8 @@ class Controller:
         if request is None:
             return
         try:
-            route = plan_route(self.scenario, self.map.harbor, snap.eta, snap.traffic, request.avoid)
+            route = plan_route(self.scenario, self.map.harbor, snap.eta, snap.traffic, request.avoid,
+                               request.exclude)
             error = ""
         except (planner.PlanningError, ValueError) as exc:
             route, error = None, str(exc)

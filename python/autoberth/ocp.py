@@ -38,6 +38,8 @@ WEIGHT_NAMES = (
     "sway_acc",  # Q_V
     "terminal_pos",  # Q_N
     "terminal_psi",  # Q_psi
+    "hull",  # Q_H, on the real hull rectangle against the static polygons and the boundary
+    "stage_psi",  # Q_psi,k: every stage's heading towards eta_f's (the pose reference of a leg)
 )
 
 HALFSPACES_PER_OBSTACLE = 4  # triangles repeat one edge
@@ -56,6 +58,7 @@ class SlotEncoding:
     name: str
     fields: tuple[tuple[str, int], ...]  # (field, width)
     off: tuple[tuple[str, tuple[float, ...]], ...] = ()  # field values of a switched-off row
+    defaults: tuple[tuple[str, tuple[float, ...]], ...] = ()  # fields ``encode`` may leave out
 
     @property
     def width(self) -> int:
@@ -82,6 +85,8 @@ class SlotEncoding:
         """One row from every field by name (``on`` defaults to 1)."""
         if "on" in self.names:
             values.setdefault("on", 1.0)
+        for name, value in self.defaults:
+            values.setdefault(name, value)
         unknown = set(values) - set(self.names)
         missing = [n for n in self.names if n not in values]
         if unknown or missing:
@@ -97,18 +102,30 @@ class SlotEncoding:
     def empty(self, n: int) -> np.ndarray:
         """(n, width) rows of switched-off slots."""
         rows = np.zeros((n, self.width))
-        for name, value in self.off:
+        for name, value in self.defaults + self.off:
             rows[:, self[name]] = value
         return rows
 
 
 #: one half-space a.q <= b of a polygon (inside a static slot)
 HALFSPACE = SlotEncoding("halfspace", (("normal", 2), ("offset", 1)))
-#: a boundary row: the boat's reference points must satisfy normal . q <= offset
-BOUNDARY = SlotEncoding("boundary", (("normal", 2), ("offset", 1), ("on", 1)))
-#: a static obstacle: HALFSPACES_PER_OBSTACLE half-spaces, the size normalisation, on
+#: a boundary row: the boat's reference points must satisfy normal . q <= offset, and with
+#: ``hull_on`` its hull corners normal . c <= offset + corner_pad
+BOUNDARY = SlotEncoding("boundary", (("normal", 2), ("offset", 1), ("on", 1), ("corner_pad", 1),
+                                     ("hull_on", 1)),
+                        defaults=(("corner_pad", (0.0,)), ("hull_on", (0.0,))))
+#: a static obstacle: HALFSPACES_PER_OBSTACLE half-spaces of the polygon grown by the hull
+#: margin, the circles' size normalisation, on; then the real-hull terms (docs/formulation.md):
+#: ``circle_pad`` m more for the three circles' reference points, the corner term's
+#: normalisation, the polygon's vertices (triangles repeat one), the margin of the vertex test
+#: and its normalisation. ``corner_scale`` and ``vertex_scale`` 0 switch the hull terms off.
 STATIC = SlotEncoding("static", (("halfspaces", HALFSPACE.width * HALFSPACES_PER_OBSTACLE),
-                                 ("scale", 1), ("on", 1)))
+                                 ("scale", 1), ("on", 1), ("circle_pad", 1), ("corner_scale", 1),
+                                 ("vertices", 2 * HALFSPACES_PER_OBSTACLE), ("margin", 1),
+                                 ("vertex_scale", 1)),
+                      defaults=(("circle_pad", (0.0,)), ("corner_scale", (0.0,)),
+                                ("vertices", (0.0,) * 2 * HALFSPACES_PER_OBSTACLE), ("margin", (0.0,)),
+                                ("vertex_scale", (0.0,))))
 #: a moving obstacle: centre now, velocity, inflated semi-axes, rotation (rad), on
 MOVING = SlotEncoding("moving", (("center", 2), ("velocity", 2), ("semi_axes", 2), ("rotation", 1),
                                  ("on", 1)), off=(("semi_axes", (1.0, 1.0)),))
@@ -169,6 +186,7 @@ class ParamLayout:
             ("nu_max", NU),
             ("weights", len(WEIGHT_NAMES)),
             ("ref_offset", 1),  # m, L/3: distance of the bow and stern points from the centre
+            ("hull_half", 2),  # m, L/2 and B/2: the real hull rectangle
             ("boundary", BOUNDARY.width * sizes.n_boundary),
             ("static", STATIC.width * sizes.n_static),
             ("moving", MOVING.width * sizes.n_moving),
@@ -195,6 +213,7 @@ class ParamLayout:
         nu_max,
         weights,
         ref_offset: float,
+        hull_half=(0.0, 0.0),
         boundary,
         static,
         moving,
@@ -215,7 +234,7 @@ class ParamLayout:
         p = np.zeros(self.size)
         parts = dict(eta0=eta0, nu_prev=nu_prev, eta_f=eta_f, nu_ref=nu_ref, nu_min=nu_min,
                      nu_max=nu_max, weights=weights,
-                     ref_offset=[ref_offset], boundary=boundary, static=static, moving=moving,
+                     ref_offset=[ref_offset], hull_half=hull_half, boundary=boundary, static=static, moving=moving,
                      path=path)
         shapes = self._shapes()
         for name, value in parts.items():
@@ -387,10 +406,11 @@ class Formulation:
                 j_b += bnd[m, b_on] * _pos(-h) ** 2
             for n in range(s.n_static):
                 prod = sta[n, s_scale]  # the size normalisation
+                pad = sta[n, STATIC.offset("circle_pad")]
                 for m in range(HALFSPACES_PER_OBSTACLE):
                     o = s_h + h_w * m
                     a_x, a_y, b = sta[n, o + h_n], sta[n, o + h_n + 1], sta[n, o + h_b]
-                    prod = prod * _pos(b - a_x * q[0] - a_y * q[1]) ** 2
+                    prod = prod * _pos(b + pad - a_x * q[0] - a_y * q[1]) ** 2
                 j_o += sta[n, s_on] * prod
             for n in range(s.n_moving):
                 cx = mov[n, m_c] + t * mov[n, m_v]
@@ -402,6 +422,51 @@ class Formulation:
                 across = -sn * dx + c * dy
                 j_d += mov[n, m_on] * _pos(1 - (along / a) ** 2 - (across / b) ** 2) ** 2
         return w["obstacle"] * j_o + w["boundary"] * j_b + w["moving"] * j_d
+
+    def hull_terms(self, eta, p):
+        """The real hull rectangle against the static polygons and the boundary (SX).
+
+        Two tests per polygon, each a product of squared hinges like the circles' term: every
+        hull corner against the polygon's half-spaces (grown by the margin), and every polygon
+        vertex against the hull rectangle grown by the margin, in the body frame. Together they
+        catch every overlap of a corner or a vertex; the circles catch the rest (a long, thin
+        pier across the hull's middle). Boundary rows with ``hull_on`` hold the corners inside.
+        """
+        lay, s = self.layout, self.sizes
+        bnd = cs.reshape(p[lay["boundary"]], BOUNDARY.width, s.n_boundary).T
+        sta = cs.reshape(p[lay["static"]], STATIC.width, s.n_static).T
+        half = p[lay["hull_half"]]
+        c, sn = cs.cos(eta[2]), cs.sin(eta[2])
+        corners = [cs.vertcat(eta[0] + c * fx * half[0] - sn * fy * half[1],
+                              eta[1] + sn * fx * half[0] + c * fy * half[1])
+                   for fx, fy in ((1, 1), (1, -1), (-1, -1), (-1, 1))]
+        s_h, h_n, h_b, h_w = STATIC.offset("halfspaces"), HALFSPACE.offset("normal"), \
+            HALFSPACE.offset("offset"), HALFSPACE.width
+        j = 0
+        for n in range(s.n_static):
+            row = sta[n, :]
+            on, k_c, k_v = row[STATIC.offset("on")], row[STATIC.offset("corner_scale")], \
+                row[STATIC.offset("vertex_scale")]
+            for q in corners:
+                prod = k_c
+                for m in range(HALFSPACES_PER_OBSTACLE):
+                    o = s_h + h_w * m
+                    prod = prod * _pos(row[o + h_b] - row[o + h_n] * q[0] - row[o + h_n + 1] * q[1]) ** 2
+                j += on * prod
+            margin = row[STATIC.offset("margin")]
+            for i in range(HALFSPACES_PER_OBSTACLE):
+                vx = row[STATIC.offset("vertices") + 2 * i] - eta[0]
+                vy = row[STATIC.offset("vertices") + 2 * i + 1] - eta[1]
+                dx, dy = c * vx + sn * vy, -sn * vx + c * vy  # the vertex in the body frame
+                lx, ly = half[0] + margin, half[1] + margin
+                j += on * k_v * (_pos(lx - dx) * _pos(lx + dx) * _pos(ly - dy) * _pos(ly + dy)) ** 2
+        for m in range(s.n_boundary):
+            row = bnd[m, :]
+            for q in corners:
+                h = (row[BOUNDARY.offset("offset")] + row[BOUNDARY.offset("corner_pad")]
+                     - row[BOUNDARY.offset("normal")] * q[0] - row[BOUNDARY.offset("normal") + 1] * q[1])
+                j += row[BOUNDARY.offset("hull_on")] * _pos(-h) ** 2
+        return self._weights(p)["hull"] * j
 
     def cross_track(self, q, p):
         """Squared distance from q to the path window (polyline of n_path points)."""
@@ -426,7 +491,10 @@ class Formulation:
         centre = eta[0:2]
         heading = cs.vertcat(cs.cos(eta[2]), cs.sin(eta[2]))
         points = [centre + off * heading, centre, centre - off * heading]
-        cost = self.obstacle_terms(points, k * self.sizes.dt, p) + w["cte"] * self.cross_track(centre, p)
+        psi_ref = p[self.layout["eta_f"]][2]
+        cost = (self.obstacle_terms(points, k * self.sizes.dt, p) + self.hull_terms(eta, p)
+                + w["cte"] * self.cross_track(centre, p)
+                + w["stage_psi"] * angle_distance_sq(eta[2], psi_ref))
         return cs.Function("state_cost", [eta, k, p], [cost], ["eta", "k", "p"], ["cost"])
 
     @cached_property

@@ -22,30 +22,59 @@ from .scenario import Harbor, Scenario, Traffic
 from .supervisor import Targets
 from .world import Snapshot
 
-__all__ = ["MpcMap", "ProblemSpec", "StaticSlots", "build_map", "build_parameters"]
+__all__ = ["MpcMap", "ProblemSpec", "StaticSlots", "build_map", "build_parameters", "capped_bounds"]
 
 
 class StaticSlots:
-    """Padded static obstacles in solver-slot form, built once per map."""
+    """Static obstacles in solver-slot form, built once per map.
 
-    def __init__(self, polygons: Sequence[np.ndarray]):
+    Each slot holds the polygon grown by its hull margin (the corner test's half-spaces), how
+    much farther the three circles are padded, the polygon's own vertices and the margin of the
+    vertex test, each term normalised so that it is ~depth^2 (docs/formulation.md: raw products
+    of squared hinges carry the far edges' distances, ~3e8 x depth^2 for a long pier).
+
+    Parameters
+    ----------
+    polygons : the obstacles, convex, 3 or 4 vertices.
+    circle_pads : m, per obstacle, the padding of the three reference circles (default 0).
+    margins : m, per obstacle, the real hull's margin (None: the hull terms are off).
+    hull_half : m, (L/2, B/2): for the vertex term's normalisation.
+    """
+
+    def __init__(self, polygons: Sequence[np.ndarray], circle_pads: Sequence[float] | None = None,
+                 margins: Sequence[float] | None = None, hull_half=(0.0, 0.0)):
+        n = len(polygons)
+        circle_pads = [0.0] * n if circle_pads is None else list(circle_pads)
+        hull = margins is not None
+        margins = [0.0] * n if margins is None else list(margins)
         rows, scales = [], []
-        for poly in polygons:
-            a, b = geometry.halfspaces(poly)
-            if len(b) == HALFSPACES_PER_OBSTACLE - 1:  # triangles repeat one edge
+        for poly, pad, margin in zip(polygons, circle_pads, margins):
+            poly = geometry.orient_ccw(np.asarray(poly, float))
+            grown = geometry.pad_convex(poly, margin) if margin > 0 else poly
+            a, b = geometry.halfspaces(grown)
+            verts = poly
+            if len(b) == HALFSPACES_PER_OBSTACLE - 1:  # triangles repeat one edge and one vertex
                 a, b = np.vstack([a, a[:1]]), np.concatenate([b, b[:1]])
+                verts = np.vstack([poly, poly[:1]])
             if len(b) != HALFSPACES_PER_OBSTACLE:
                 raise ValueError(f"MPC obstacle slots take 3 or 4 edges, got {len(b)}")
-            c = np.mean(np.asarray(poly, float), axis=0)
-            h = b - a @ c
-            # Normalise so the term is depth^2 at the centroid (docs/formulation.md: raw products
-            # of squared hinges carry the far edges' distances, ~3e8 x depth^2 for a long pier).
-            scales.append(float(np.min(h) ** 2 / np.prod(h ** 2)))
+            c = np.mean(poly, axis=0)
+            h_circle = b + (pad - margin) - a @ c
+            h_corner = b - a @ c
+            scale = float(np.min(h_circle) ** 2 / np.prod(h_circle ** 2))
+            scales.append(scale)
             half = np.empty((HALFSPACES_PER_OBSTACLE, HALFSPACE.width))
             half[:, HALFSPACE["normal"]] = a
             half[:, HALFSPACE["offset"]] = b[:, None]
-            rows.append(half)
-        self.rows = np.array(rows).reshape(-1, HALFSPACES_PER_OBSTACLE, HALFSPACE.width)
+            lx, ly = float(hull_half[0]) + margin, float(hull_half[1]) + margin
+            rows.append(STATIC.encode(
+                halfspaces=half, scale=scale, circle_pad=pad - margin,
+                corner_scale=float(np.min(h_corner) ** 2 / np.prod(h_corner ** 2)) if hull else 0.0,
+                vertices=verts, margin=margin,
+                vertex_scale=float(min(lx, ly) ** 2 / (lx * ly) ** 4) if hull else 0.0))
+        self.encoded = np.array(rows).reshape(-1, STATIC.width)
+        self.rows = self.encoded[:, STATIC["halfspaces"]].reshape(-1, HALFSPACES_PER_OBSTACLE,
+                                                                  HALFSPACE.width)
         self.scales = np.array(scales)
         self.polygons = [np.asarray(p, float) for p in polygons]
 
@@ -58,8 +87,8 @@ class StaticSlots:
 
     def slots(self, idx: Sequence[int], n_slots: int) -> np.ndarray:
         out = STATIC.empty(n_slots)
-        for j, i in enumerate(idx[:n_slots]):
-            out[j] = STATIC.encode(halfspaces=self.rows[i], scale=self.scales[i])
+        idx = list(idx[:n_slots])
+        out[: len(idx)] = self.encoded[idx]
         return out
 
 
@@ -69,41 +98,92 @@ class MpcMap:
 
     harbor: Harbor
     planner_map: planner.PaddedMap  # padded by R + margin, for planning and plots
-    obstacles: tuple[np.ndarray, ...]  # padded for the MPC's three circles
+    obstacles: tuple[np.ndarray, ...]  # convex pieces padded for the MPC's three circles
     static: StaticSlots
     boundary_rows: np.ndarray  # (n, BOUNDARY.width), every row on
 
 
-def mpc_obstacles(harbor: Harbor, scenario: Scenario, padding: float) -> list[np.ndarray]:
-    """Obstacles padded for the MPC's three circles.
+HULL_BUFFER = 0.15  # m the MPC's hull terms keep beyond the safety margin (the terms are soft)
+BERTH_GAP = 0.3  # m the circles stay short of the berth pose's reference points
+
+
+def circle_pads(pieces: Sequence[np.ndarray], scenario: Scenario, padding: float) -> list[float]:
+    """m, per convex piece: the padding of the MPC's three circles.
 
     The berth lies inside the full padding (the hull is about 1 m from the pier, the circles
-    reach R > B/2 sideways), so an obstacle near the goal is padded only as far as the goal's
-    reference points allow; the real-hull clearance is what metrics check.
+    reach R > B/2 sideways), so a piece near the goal is padded for the circles only as far as
+    the goal's reference points allow: ``BERTH_GAP`` short of them, by the distance and by the
+    half-spaces (a mitred corner of a sharp piece reaches farther than its padding). There the
+    hull terms hold the real margin.
     """
     goal_pts = geometry.reference_points(scenario.goal.pose, scenario.vessel.length)
     out = []
-    for obs in harbor.obstacles:
-        poly = np.asarray(obs, float)
-        shape = ShapelyPolygon(poly)
+    for piece in pieces:
+        shape = ShapelyPolygon(piece)
         d = min(shape.distance(Point(*q)) for q in goal_pts)
-        pad = min(padding, max(d - 0.05, 0.0))
-        out.append(geometry.pad_convex(poly, pad) if pad > 0 else geometry.orient_ccw(poly))
+        a, b = geometry.halfspaces(piece)
+        d = min(d, float(np.min(np.max(goal_pts @ a.T - b, axis=1))))
+        out.append(min(padding, max(d - BERTH_GAP, 0.0)))
     return out
 
 
+def hull_margins(pieces: Sequence[np.ndarray], harbor: Harbor, scenario: Scenario,
+                 boundary) -> tuple[list[float], float]:
+    """m, per convex piece and for the (convex) boundary: the margin the MPC's hull terms keep.
+
+    ``safety_margin`` plus ``HULL_BUFFER``, except where the berth pose itself leaves less
+    (its own pier, the boats beside a slip): there, what the berth leaves, less 2 cm.
+    """
+    v, m = scenario.vessel, harbor.safety_margin + HULL_BUFFER
+    hull = geometry.hull_polygon(scenario.goal.pose, v.length, v.beam)
+    own = [geometry.signed_distance(hull, ShapelyPolygon(p)) for p in pieces]
+    inside = geometry.boundary_clearance(hull, boundary)
+    return [float(min(m, max(c - 0.02, 0.0))) for c in own], float(min(m, max(inside - 0.02, 0.0)))
+
+
+def mpc_obstacles(harbor: Harbor, scenario: Scenario, padding: float) -> list[np.ndarray]:
+    """The harbor's convex pieces (``geometry.convex_pieces``: every obstacle's, then the
+    notches of a non-convex boundary), padded for the MPC's three circles (:func:`circle_pads`)."""
+    pieces = geometry.convex_pieces(harbor).pieces
+    return [geometry.pad_convex(piece, pad) if pad > 0 else geometry.orient_ccw(piece)
+            for piece, pad in zip(pieces, circle_pads(pieces, scenario, padding))]
+
+
 def build_map(harbor: Harbor, scenario: Scenario) -> MpcMap:
-    """The planner's padded map and the MPC's slots for ``harbor``."""
-    spec_padding = padding_of(scenario)
+    """The planner's padded map and the MPC's slots for ``harbor``: one static slot candidate
+    per convex piece, and the boundary rows of its convex hull (``pmap.boundary``; the notches
+    of a non-convex boundary are pieces)."""
+    spec_padding = circle_padding(scenario)
     pmap = planner.padded_map(harbor, scenario.vessel)
-    obstacles = mpc_obstacles(harbor, scenario, spec_padding)
+    hp = geometry.convex_pieces(harbor)
+    pads = circle_pads(hp.pieces, scenario, spec_padding)
+    margins, boundary_margin = hull_margins(hp.pieces, harbor, scenario, hp.hull)
+    v = scenario.vessel
     a, b = geometry.halfspaces(pmap.boundary)
     rows = BOUNDARY.empty(len(b))
     rows[:, BOUNDARY["normal"]] = a
-    rows[:, BOUNDARY["offset"]] = b[:, None]
+    # the circles' rows: the real hull's boundary moved in by the circle padding, not the
+    # planner's (pmap.boundary is moved in by R + margin)
+    rows[:, BOUNDARY["offset"]] = (b + pmap.padding - spec_padding)[:, None]
     rows[:, BOUNDARY["on"]] = 1.0
-    return MpcMap(harbor=harbor, planner_map=pmap, obstacles=tuple(obstacles),
-                  static=StaticSlots(obstacles), boundary_rows=rows)
+    rows[:, BOUNDARY["corner_pad"]] = spec_padding - boundary_margin
+    rows[:, BOUNDARY["hull_on"]] = 1.0
+    static = StaticSlots(hp.pieces, pads, margins, (v.length / 2, v.beam / 2))
+    return MpcMap(harbor=harbor, planner_map=pmap,
+                  obstacles=tuple(mpc_obstacles(harbor, scenario, spec_padding)),
+                  static=static, boundary_rows=rows)
+
+
+def circle_padding(scenario: Scenario) -> float:
+    """m: how far the MPC pads obstacles for its three circles, B/2 plus the safety margin.
+
+    The hull terms hold the real hull's margin; the circles are the guard for what they cannot
+    see (a long, thin pier across the hull's middle, between its corners). Circles of radius
+    B/2 + margin at -L/3, 0 and +L/3 cover the centreline (2 (B/2 + margin) > L/3), and they
+    switch on only inside the margin, after the hull terms: two walls at once are what PANOC
+    crawls along.
+    """
+    return scenario.vessel.beam / 2 + scenario.harbor.safety_margin
 
 
 def padding_of(scenario: Scenario) -> float:
@@ -120,6 +200,7 @@ class ProblemSpec:
     nu_min: np.ndarray
     nu_max: np.ndarray
     ref_offset: float  # m, L/3
+    hull_half: tuple[float, float]  # m, L/2 and B/2
     padding: float  # m, R + margin: ellipses are inflated by it
     reach: float  # m the boat can travel over one horizon, plus half a hull length
     reach_margin: float  # m beyond the reach that obstacles stay in their slots
@@ -131,7 +212,8 @@ class ProblemSpec:
         horizon_time = s.horizon * s.dt
         lookahead = max(v.cruise_speed * horizon_time, 2.0)
         return cls(layout=ParamLayout(s), nu_min=v.nu_min, nu_max=v.nu_max,
-                   ref_offset=v.length / 3, padding=padding_of(scenario),
+                   ref_offset=v.length / 3, hull_half=(v.length / 2, v.beam / 2),
+                   padding=padding_of(scenario),
                    reach=max(abs(v.surge[0]), abs(v.surge[1])) * horizon_time + v.length / 2,
                    reach_margin=config.reach_margin,
                    path_spacing=max(lookahead * 1.5 / (s.n_path - 1), 0.5))
@@ -143,13 +225,23 @@ def build_parameters(snap: Snapshot, targets: Targets, mpc_map: MpcMap, spec: Pr
     eta = snap.eta
     near = mpc_map.static.distance_bound(eta[:2])
     order = [i for i in np.argsort(near) if near[i] <= spec.reach + spec.reach_margin]
+    nu_min, nu_max = capped_bounds(spec, targets.speed_cap)
     return spec.layout.pack(
-        eta0=eta, nu_prev=snap.nu, eta_f=targets.eta_f, nu_ref=targets.nu_ref, nu_min=spec.nu_min,
-        nu_max=spec.nu_max, weights=targets.weights, ref_offset=spec.ref_offset,
+        eta0=eta, nu_prev=snap.nu, eta_f=targets.eta_f, nu_ref=targets.nu_ref, nu_min=nu_min,
+        nu_max=nu_max, weights=targets.weights, ref_offset=spec.ref_offset, hull_half=spec.hull_half,
         boundary=boundary_slots(mpc_map.boundary_rows, eta[:2], sizes.n_boundary),
         static=mpc_map.static.slots(order, sizes.n_static),
         moving=moving_slots(snap, spec, sizes),
-        path=targets.route.tracker.window(targets.s, sizes.n_path, spec.path_spacing))
+        path=(np.tile(targets.point, (sizes.n_path, 1)) if targets.point is not None
+              else targets.route.tracker.window(targets.s, sizes.n_path, spec.path_spacing)))
+
+
+def capped_bounds(spec: ProblemSpec, speed_cap: float) -> tuple[np.ndarray, np.ndarray]:
+    """The vessel's velocity box with |u| capped at ``speed_cap`` and |v| at half of it (r
+    unchanged): the box's corners then exceed the cap by at most 12 %, which the command's
+    norm scaling (``PlanKeeper.solve``) takes off without turning the plan much."""
+    cap = np.array([speed_cap, 0.5 * speed_cap, np.inf])
+    return np.maximum(spec.nu_min, -cap), np.minimum(spec.nu_max, cap)
 
 
 def boundary_slots(rows: np.ndarray, q: np.ndarray, n: int) -> np.ndarray:

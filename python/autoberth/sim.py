@@ -47,6 +47,12 @@ class RunResult:
     time_held_s: float = 0.0
     solver_iterations: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # (K-1,)
     modes: list[str] = field(default_factory=list)  # (K-1,) the supervisor's mode per step
+    # What the plant measured (a dynamic plant: the boat's own velocity, not the command).
+    nu_actual: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (K, 3) measured u, v, r per row
+    plant_stats: dict = field(default_factory=dict)  # the plant's stats() (environment, rig, mismatch)
+    # the poses the controller was given (measured: with sensor noise or a bus, not ``eta``)
+    eta_measured: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    settle_started_s: float | None = None  # when the boat came to rest in the berth (docked runs)
 
     def traffic_at(self, k: int) -> tuple:
         """Traffic snapshots (``center`` = position at row k's time)."""
@@ -59,8 +65,54 @@ class RunResult:
         return self.harbor_log[k] if self.harbor_log else self.scenario.harbor
 
 
+SUBSTEPS = 4  # hull poses checked per control step, beyond the rows themselves
+
+
+def swept_clearance(vessel, eta0, eta1, harbor, traffic, dt: float, substeps: int = SUBSTEPS,
+                    traffic_end=None) -> float:
+    """The smallest clearance of the real hull over one control step, from pose ``eta0`` to
+    ``eta1``: at ``eta1`` and at ``substeps - 1`` poses between (x, y and the wrapped heading
+    interpolated linearly; traffic moved at its velocity from the snapshots ``traffic`` taken at
+    the step's start, and at ``eta1`` the snapshots ``traffic_end`` when given). A contact shorter than a step cannot fall between two rows.
+
+    The poses between are skipped when they cannot matter: no hull point moves farther than
+    |dx| + |dpsi| * (half diagonal), so a clearance larger than that at both ends is a
+    clearance all the way.
+    """
+    eta0, eta1 = np.asarray(eta0, float), np.asarray(eta1, float)
+    dpsi = (eta1[2] - eta0[2] + np.pi) % (2 * np.pi) - np.pi
+    reach = float(np.hypot(*(eta1[:2] - eta0[:2]))) + abs(dpsi) * 0.5 * float(
+        np.hypot(vessel.length, vessel.beam))
+    reach += dt * max((float(np.hypot(*tr.velocity)) for tr in traffic), default=0.0)
+
+    def at(frac: float, snapshots=traffic) -> float:
+        pose = np.array([*(eta0[:2] + frac * (eta1[:2] - eta0[:2])), eta0[2] + frac * dpsi])
+        hull = geometry.hull_polygon(pose, vessel.length, vessel.beam)
+        ellipses = [geometry.ellipse_polygon(np.asarray(tr.center) + frac * dt * np.asarray(tr.velocity),
+                                             tr.semi_axes, tr.heading) for tr in snapshots]
+        return geometry.clearance(hull, harbor, ellipses)
+
+    end = at(1.0) if traffic_end is None else _at_end(vessel, eta1, harbor, traffic_end)
+    if end <= 0.0 or end > reach:
+        return end
+    return min([end] + [at(j / substeps) for j in range(1, substeps)])
+
+
+def _at_end(vessel, eta, harbor, traffic) -> float:
+    hull = geometry.hull_polygon(eta, vessel.length, vessel.beam)
+    return geometry.clearance(hull, harbor, [geometry.traffic_ellipse(tr, 0.0) for tr in traffic])
+
+
+def _true_pose(plant, measured) -> np.ndarray:
+    """The boat's true pose: the plant's own when it has one (sensor noise, a bus in between),
+    else what it measured."""
+    true = getattr(plant, "eta_true", None)
+    return np.array(measured if true is None else true, float)
+
+
 def docked(scenario: Scenario, eta, nu, speed: float, yaw_rate: float) -> bool:
-    """Within the berth's tolerances and (nearly) stopped."""
+    """Within the berth's tolerances and at rest (a run is docked once this has held for
+    ``goal.settle_time``)."""
     g = scenario.goal
     err = float(np.hypot(eta[0] - g.pose[0], eta[1] - g.pose[1]))
     dpsi = abs((eta[2] - g.pose[2] + np.pi) % (2 * np.pi) - np.pi)
@@ -96,10 +148,13 @@ def run(scenario: Scenario, controller, plant, world, *, record_predictions: boo
     v = scenario.vessel
     meas = plant.reset(np.asarray(scenario.start, float))
     eta, nu_prev = meas.eta, np.zeros(3)
-    ts, etas, nus, solve_ms, status, preds, iters, modes = [0.0], [eta], [], [], [], [], [], []
+    ts, etas, nus, solve_ms, status, preds, iters, modes = [0.0], [_true_pose(plant, eta)], [], [], [], [], [], []
+    seen = [eta]  # the poses the controller was given (measured; with noise, not the truth)
+    nu_actual = [meas.nu]  # row 0: what the plant measured at reset
     events = world.advance(0.0)
     traffic_log, harbor_log = [world.traffic(0.0)], [world.harbor]
     reason, is_docked = "time limit", False
+    settle_since = None  # when the boat came to rest inside the tolerances
     for k in range(int(np.ceil(scenario.goal.time_limit / dt))):
         t = k * dt
         # what the controller sees: the traffic of this row (already taken), the harbor in force
@@ -114,23 +169,34 @@ def run(scenario: Scenario, controller, plant, world, *, record_predictions: boo
         if on_step is not None:
             on_step(k, eta, res)
         meas = plant.step(res.nu, setpoint(controller, eta, res))
+        nu_actual.append(meas.nu)
         eta, nu_prev = meas.eta, res.nu
         nus.append(res.nu)
         t_next = t + dt
         ts.append(t_next)
-        etas.append(eta)
+        etas.append(_true_pose(plant, eta))
+        seen.append(eta)
         events += world.advance(t_next)
         traffic_log.append(world.traffic(t_next))
         harbor_log.append(world.harbor)
         if progress is not None:
             progress(t_next, scenario.goal.time_limit)
-        hull = geometry.hull_polygon(eta, v.length, v.beam)
-        ellipses = [geometry.traffic_ellipse(tr, 0.0) for tr in traffic_log[-1]]
-        if geometry.clearance(hull, world.harbor, ellipses) <= 0.0:
+        if swept_clearance(v, etas[-2], etas[-1], world.harbor, traffic_log[-2], dt,
+                           traffic_end=traffic_log[-1]) <= 0.0:
             reason = "contact"
             break
-        if res.mode != "hold" and docked(scenario, eta, res.nu, config.docked_speed, config.docked_yaw_rate):
+        at_rest = res.mode != "hold" and docked(scenario, etas[-1], meas.nu, config.docked_speed,
+                                                config.docked_yaw_rate)
+        settle_since = (settle_since if settle_since is not None else t_next) if at_rest else None
+        if settle_since is not None and t_next - settle_since >= scenario.goal.settle_time - 1e-9:
             reason, is_docked = "docked", True
+            break
+        verdict = controller.supervisor.verdict
+        if verdict is not None:
+            reason = verdict
+            break
+        if getattr(plant, "stop_reason", None):  # the plant ended the run (the CAN bus watchdog)
+            reason = plant.stop_reason
             break
     nus.append(np.zeros(3))
     sup = controller.supervisor
@@ -142,5 +208,9 @@ def run(scenario: Scenario, controller, plant, world, *, record_predictions: boo
         padded_obstacles=list(controller.map.planner_map.obstacles),
         padded_boundary=controller.map.planner_map.boundary,
         predictions=preds, reason=reason, traffic_log=traffic_log, harbor_log=harbor_log,
-        events=sorted(events + sup.log, key=lambda e: e["t"]), replans=sup.replans,
-        time_held_s=sup.time_held, solver_iterations=np.array(iters, dtype=int), modes=modes)
+        events=sorted(events + sup.log + list(getattr(plant, "events", [])), key=lambda e: e["t"]),
+        replans=sup.replans,
+        time_held_s=sup.time_held, solver_iterations=np.array(iters, dtype=int), modes=modes,
+        nu_actual=np.array(nu_actual, float).reshape(-1, 3),
+        plant_stats=plant.stats() if callable(getattr(plant, "stats", None)) else {},
+        eta_measured=np.array(seen), settle_started_s=settle_since if is_docked else None)

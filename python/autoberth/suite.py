@@ -83,6 +83,7 @@ from pathlib import Path
 import numpy as np
 
 from .report import SUMMARY_LABELS, format_value, write_report
+from .supervisor import Mode
 from .scenario import Scenario, ScenarioError, load_scenario
 
 __all__ = [
@@ -113,7 +114,10 @@ SCORE_WEIGHTS = {"position": 0.4, "heading": 0.2, "time": 0.2, "clearance": 0.2}
 SCORE_CLEARANCE_M = 1.0  # clearance that earns the whole clearance term
 
 # The modes and fallbacks of metrics.json, flattened into fixed columns.
-_MODES = ("transit", "approach", "staging", "astern", "turn", "hold")
+_MODES = tuple(mode.value for mode in Mode)
+#: metrics.json keys that describe the plant and the bus (nested; they stay in each run's
+#: metrics.json and are not columns)
+_PLANT_KEYS = ("bus", "environment", "rig", "velocity_mismatch")
 _FALLBACKS = ("kept_warm_start", "shifted_plan", "controlled_stop")
 
 #: Every column of suite.csv, in order.
@@ -130,6 +134,8 @@ COLUMNS = (
     "max_abs_nu_u", "max_abs_nu_v", "max_abs_nu_r",
     "max_abs_accel_u", "max_abs_accel_v", "max_abs_accel_r",
     "replans", *(f"time_in_mode_s_{m}" for m in _MODES), "time_held_s", "events_count",
+    "top_speed_mps", "speed_limit_mps", "min_margin_clearance_m", "min_clearance_swept_m",
+    "settle_started_s", "settle_held_s",
     # derived here
     "cross_track_rms_m", "cross_track_max_m",
     "accel_rms_ms2", "accel_max_ms2", "yaw_accel_rms_rads2", "yaw_accel_max_rads2",
@@ -304,6 +310,8 @@ def _flatten_metrics(m: dict) -> dict:
     ``<key>_u/_v/_r``, the per-vessel clearances as their minimum, ``events`` as a count."""
     row = {}
     for key, value in m.items():
+        if key in _PLANT_KEYS:
+            continue
         if key == "events":
             row["events_count"] = len(value)
         elif key == "min_clearance_per_vessel_m":

@@ -8,13 +8,21 @@ and never touches the parameter vector. Every mode change and every decision is 
 Modes (:class:`Mode`):
 
 - ``transit``: follow the path, the terminal target one cruise-horizon ahead on it;
-- ``approach``: the final approach, where the berth heading ramps in and the surge reference
-  slows to zero;
-- ``staging``: a stern-first berth: go to the staging pose on the path (one hull length before
-  the last leg), turned to the berth heading;
-- ``astern``: from the staging pose, back into the berth;
+- ``staging``: near the approach's staging point (:mod:`autoberth.approach`): slow down, stop
+  there and turn to the berth heading, in the direction whose footprint was checked clear;
+- ``approach``: the leg into the berth bow first (or, on the direct fallback route, the final
+  approach where the berth heading ramps in and the surge reference slows to zero);
+- ``astern``: the leg into the berth stern first;
+- ``sideways``: the leg into the berth crabbing sideways;
 - ``turn``: pointing back along the path after a hard dodge: stop and turn on the spot;
 - ``hold``: no path (boxed in): stop within the deceleration limit and keep station.
+
+Progress is supervised: no progress towards the berth for ``MpcConfig.stuck_time`` seconds (by
+``stuck_distance`` metres of route, a heading error counting L/2 metres per radian) asks for a
+re-plan from where the boat is with another approach; after ``max_stuck`` of them, or a hold
+longer than ``boxed_in_after``, :attr:`Supervisor.verdict` ends the run (``stuck``,
+``boxed_in``). Each step's speed caps (:meth:`Supervisor.speed_cap`) keep the boat under the
+harbor's speed limit, slow near obstacles and at berthing speed in the last metres.
 """
 from __future__ import annotations
 
@@ -26,7 +34,11 @@ from typing import Sequence
 import numpy as np
 from shapely.geometry import LineString
 
+import shapely
+from shapely.geometry import Polygon as ShapelyPolygon
+
 from . import geometry
+from .approach import DIRECT, Approach, ApproachPlan
 from .ocp import WEIGHT_NAMES, weights_vector
 from .planner import PathTracker
 from .scenario import Scenario, Traffic
@@ -40,6 +52,7 @@ class Mode(StrEnum):
     APPROACH = "approach"
     STAGING = "staging"
     ASTERN = "astern"
+    SIDEWAYS = "sideways"
     TURN = "turn"
     HOLD = "hold"
 
@@ -49,24 +62,46 @@ def wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
+_LEG_MODE = {"bow": "approach", "stern": "astern", "side": "sideways"}
+
+
 @dataclass(frozen=True, eq=False)
 class Route:
-    """A planned path and how it ends: bow first, or stern first from a staging point."""
+    """A planned path and how it ends: an approach leg from a staging pose, or (the direct
+    fallback) the path straight into the berth, stern first from a staging point on it when the
+    berth heading opposes the arrival."""
 
-    path: np.ndarray  # (M, 2)
+    path: np.ndarray  # (M, 2): ... staging point, berth
     tracker: PathTracker
-    astern: bool  # the berth heading opposes the arrival: stop at the staging point, back in
-    s_stage: float  # m along the path: the staging point (the path's end when not astern)
+    astern: bool  # the leg into the berth is sailed astern
+    s_stage: float  # m along the path: the staging point (the path's end when there is none)
+    approach: Approach | None = None  # None: the direct route
+
+    @property
+    def kind(self) -> str:
+        return self.approach.kind if self.approach is not None else DIRECT
+
+    @property
+    def staged_leg(self) -> bool:
+        """The route ends in a planned approach leg (not the direct fallback)."""
+        return self.kind != DIRECT
+
+    @classmethod
+    def from_plan(cls, plan: ApproachPlan, scenario: Scenario) -> "Route":
+        if plan.approach.kind == DIRECT:
+            return cls.from_path(plan.path, scenario)
+        return cls(path=np.asarray(plan.path, float), tracker=PathTracker(plan.path),
+                   astern=plan.approach.kind == "stern", s_stage=plan.s_stage, approach=plan.approach)
 
     @classmethod
     def from_path(cls, path, scenario: Scenario) -> "Route":
+        """The direct route along ``path`` (no approach planned)."""
         v = scenario.vessel
         path = np.asarray(path, float)
         tracker = PathTracker(path)
-        # A berth entered stern first: the goal heading opposes the path's last leg. A slip has
-        # no room to turn in, so the boat first stops at a staging pose on the path, one hull
-        # length before the last leg, already turned to the berth heading; then it backs in.
-        # (approach direction over the last hull length: the snap leg into the berth is short)
+        # A berth entered stern first: the goal heading opposes the path's last leg. The boat
+        # first stops at a staging pose on the path, one hull length before the last leg,
+        # already turned to the berth heading; then it backs in.
         d = path[-1] - tracker.point_at(max(tracker.length - v.length, 0.0))
         astern = math.cos(scenario.goal.pose[2] - math.atan2(d[1], d[0])) < -0.5
         s_stage = tracker.length
@@ -74,6 +109,12 @@ class Route:
             legs = np.linalg.norm(np.diff(path, axis=0), axis=1)
             s_stage = max(tracker.length - float(np.sum(legs[-2:])) - v.length, 0.0)
         return cls(path=path, tracker=tracker, astern=astern, s_stage=s_stage)
+
+    def leg_only(self, xy) -> "Route":
+        """The same approach, from ``xy`` straight along its leg (a re-plan once staged)."""
+        path = np.array([np.asarray(xy, float)[:2], self.path[-1]])
+        return Route(path=path, tracker=PathTracker(path), astern=self.astern, s_stage=0.0,
+                     approach=self.approach)
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,6 +127,10 @@ class Targets:
     weights: np.ndarray  # in ocp.WEIGHT_NAMES order
     route: Route
     s: float  # m: the boat's position along the route's path
+    speed_cap: float = math.inf  # m/s: this step's bound on |u| and |v| (and on their norm)
+    point: np.ndarray | None = None  # (2,): the path window collapsed onto this point (every
+    # stage pulled towards it, not only the last): the berth in the final metres, the staging
+    # point while turning there
 
 
 @dataclass(frozen=True)
@@ -96,6 +141,7 @@ class ReplanRequest:
     avoid: tuple[int, ...]  # traffic indices to plan around as obstacles (stopped vessels)
     release: bool = False  # a success ends a hold
     hold_on_failure: str | None = None  # a failure starts a hold, for this reason
+    exclude: tuple[tuple[str, float], ...] = ()  # approaches not to plan again (they got stuck)
 
 
 @dataclass(frozen=True)
@@ -114,6 +160,9 @@ class Supervisor:
     route : the first planned route.
     """
 
+    STAGE_ZONE = 3.0  # m before the staging point where the boat stops to turn
+    POINT_ZONE = 2.0  # m before the berth where every stage is pulled towards it
+
     def __init__(self, scenario: Scenario, config, route: Route):
         self.scenario, self.config = scenario, config
         v, sizes = scenario.vessel, config.sizes
@@ -123,6 +172,7 @@ class Supervisor:
         # an unreachable target pins the plan to its bounds (PANOC's slowest steps)
         self.astern_lookahead = max(min(v.cruise_speed, abs(v.surge[0])) * sizes.horizon * sizes.dt, 2.0)
         self.approach = config.final_approach * self.lookahead
+        self.horizon_time = sizes.horizon * sizes.dt
         self.base_weights = weights_vector(**config.full_weights())
         self.log: list[dict] = []
         self.replans = 0
@@ -135,6 +185,19 @@ class Supervisor:
         self._blocked_since: float | None = None
         self._avoided: tuple[int, ...] = ()  # traffic the current route plans around
         self._reported: Mode | None = None
+        self.verdict: str | None = None  # set when the run cannot dock: "stuck", "boxed_in"
+        self.stuck = 0  # no-progress re-plans so far
+        self._excluded: list[tuple[str, float]] = []  # approaches that got stuck
+        self._hold_since: float | None = None
+        self._stuck_pending = False
+        self._caps = _SpeedCaps(scenario, config)
+        self._free = None  # the planner's free water, for the terminal target's line of sight
+        try:
+            from .approach import route_maps
+            self._free = route_maps(scenario.harbor, scenario.vessel)[-1].free
+            shapely.prepare(self._free)
+        except Exception:  # no map (a hand-built harbor the planner rejects): aim along the path
+            self._free = None
         self._set_route(route)
 
     # -- state ------------------------------------------------------------------------------
@@ -144,7 +207,12 @@ class Supervisor:
             return Mode.HOLD
         if self._turn is not None:
             return Mode.TURN
-        if self.route.astern:
+        route = self.route
+        if route.staged_leg:
+            if self.staged:
+                return Mode(_LEG_MODE[route.kind])
+            return Mode.STAGING if self._remaining() <= self.approach else Mode.TRANSIT
+        if route.astern:
             return Mode.ASTERN if self.staged else Mode.STAGING
         return Mode.APPROACH if self._remaining() <= self.approach else Mode.TRANSIT
 
@@ -153,8 +221,10 @@ class Supervisor:
         """+1 turning to port, -1 to starboard, 0 not turning."""
         return 0 if self._turn is None else self._turn.direction
 
-    def _set_route(self, route: Route) -> None:
-        self.route, self.s, self.staged = route, 0.0, not route.astern
+    def _set_route(self, route: Route, staged: bool | None = None) -> None:
+        self.route, self.s = route, 0.0
+        self.staged = (not route.astern and not route.staged_leg) if staged is None else staged
+        self._best, self._best_t = math.inf, None  # progress is measured afresh on a new route
 
     def _remaining(self) -> float:
         """m of path left to the end of the current leg (the staging point or the berth)."""
@@ -169,6 +239,8 @@ class Supervisor:
         """Advance along the path, start or end a turn back, and give this step's targets."""
         if self._hold_pose is not None:
             self.time_held += self.dt
+        self._point = None
+        cap = self._caps.cap(snap)  # before the targets: a leg's target stays within its reach
         self.s = self.route.tracker.project(snap.eta[:2], s_hint=self.s)
         self._check_heading(snap.eta, snap.t)
         if self._hold_pose is not None:
@@ -182,8 +254,59 @@ class Supervisor:
             if self._reported is not None:
                 self.note(snap.t, "mode", f"{self._reported} -> {mode}")
             self._reported = mode
+        self._watch_progress(snap)
+        cap = cap if mode is not Mode.HOLD else math.inf
+        if mode is not Mode.HOLD:
+            nu_ref = np.array([float(np.clip(nu_ref[0], -cap, cap)), float(np.clip(nu_ref[1], -cap, cap)),
+                               nu_ref[2]])
         return Targets(mode=mode, eta_f=eta_f, nu_ref=nu_ref, weights=weights, route=self.route,
-                       s=self.s)
+                       s=self.s, speed_cap=cap, point=self._point)
+
+    def speed_cap(self, snap: Snapshot) -> float:
+        """m/s: the bound on |u|, |v| and their norm at ``snap`` (see :class:`_SpeedCaps`)."""
+        return self._caps.cap(snap)
+
+    # -- progress ---------------------------------------------------------------------------
+    def _progress(self, eta) -> float:
+        """m still to go: route left to the berth, plus the heading error at L/2 per radian
+        while the boat is lined up for the leg (staging turn, leg)."""
+        left = self.route.tracker.remaining(self.s)
+        if self.staged or self._remaining() < 3.0:
+            left += abs(wrap(eta[2] - self.scenario.goal.pose[2])) * self.scenario.vessel.length / 2
+        return left
+
+    def _watch_progress(self, snap: Snapshot) -> None:
+        """No progress for ``stuck_time`` s: ask for a re-plan with another approach, or give up."""
+        cfg, t = self.config, snap.t
+        if self._hold_pose is not None:
+            self._best_t = None  # waiting for the way to clear is not being stuck
+            if self._hold_since is not None and t - self._hold_since >= cfg.boxed_in_after:
+                self._give_up(t, "boxed_in", f"held {t - self._hold_since:.0f} s with no way through")
+            return
+        goal = self.scenario.goal.pose
+        if math.hypot(snap.eta[0] - goal[0], snap.eta[1] - goal[1]) < 1.0:
+            self._best_t = None  # at the berth: settling is the sim's business
+            return
+        progress = self._progress(snap.eta)
+        if self._best_t is None or progress < self._best - cfg.stuck_distance:
+            self._best, self._best_t = progress, t
+        elif t - self._best_t >= cfg.stuck_time:
+            self.stuck += 1
+            what = self.route.approach.describe() if self.route.approach else "direct"
+            self.note(t, "stuck", f"no progress for {t - self._best_t:.0f} s ({progress:.1f} m to go, "
+                                  f"{self.mode}, approach {what})")
+            if self.stuck > cfg.max_stuck:
+                self._give_up(t, "stuck", f"{self.stuck - 1} re-plans made no progress")
+                return
+            if self.route.approach is not None:
+                self._excluded.append(self.route.approach.key)
+            self._stuck_pending = True
+            self._best_t = t
+
+    def _give_up(self, t: float, verdict: str, why: str) -> None:
+        if self.verdict is None:
+            self.verdict = verdict
+            self.note(t, verdict, why)
 
     def _hold_targets(self, eta):
         """Stop and keep station where the hold began."""
@@ -205,6 +328,8 @@ class Supervisor:
     def _path_targets(self, eta):
         """A point one cruise-horizon ahead on the path, becoming the end of the leg; the end
         heading ramps in over the final approach; the surge reference slows to zero."""
+        if self.route.staged_leg:
+            return self._leg_targets(eta)
         v, goal, tr = self.scenario.vessel, np.asarray(self.scenario.goal.pose, float), self.route.tracker
         if not self.staged:
             err = float(np.hypot(*(eta[:2] - tr.point_at(self.route.s_stage))))
@@ -213,8 +338,8 @@ class Supervisor:
         backing = self.route.astern and self.staged
         end_xy = goal[:2] if self.staged else tr.point_at(self.route.s_stage)
         remaining = self._remaining()
-        reach = self.astern_lookahead if backing else self.lookahead
-        xy = tr.point_at(self.s + reach) if remaining > reach else end_xy
+        reach = min(self.astern_lookahead if backing else self.lookahead, self._reach_now())
+        xy = self._visible_ahead(eta, reach) if remaining > reach else end_xy
         psi_f = goal[2] if remaining <= self.approach or backing else tr.heading_at(self.s + self.lookahead)
         alpha = float(np.clip((self.approach - remaining) / (self.approach - self.lookahead + 1e-9), 0.0, 1.0))
         if backing:
@@ -226,6 +351,116 @@ class Supervisor:
         if backing:
             ref_u = -min(ref_u, abs(v.surge[0]))
         return np.array([xy[0], xy[1], psi_f]), np.array([ref_u, 0.0, 0.0]), self._weights(terminal_psi=w_psi)
+
+    def _visible_ahead(self, eta, reach: float, s_end: float | None = None) -> np.ndarray:
+        """The terminal target: the point ``reach`` m ahead on the path, or, when the straight
+        line to it leaves the planner's free water (the path turns round a pier corner), the
+        farthest point ahead that the boat can see. A target behind a corner pulls the plan
+        into the corner, against the obstacle terms: the solver's slowest steps."""
+        tr = self.route.tracker
+        s_end = tr.length if s_end is None else s_end
+        s_far = min(self.s + reach, s_end)
+        here = np.asarray(eta[:2], float)
+        free = self._free
+        if free is None or self._sees(here, tr.point_at(s_far)):
+            return tr.point_at(s_far)
+        lo, hi = self.s, s_far  # lo visible (the path point abeam), hi not
+        for _ in range(6):
+            mid = 0.5 * (lo + hi)
+            if self._sees(here, tr.point_at(mid)):
+                lo = mid
+            else:
+                hi = mid
+        return tr.point_at(max(lo, min(self.s + 2.0, s_far)))
+
+    def _reach_now(self) -> float:
+        """m the boat can cover over one horizon at 90 % of this step's speed cap: a terminal
+        target beyond it pins the plan to its bounds, where PANOC converges slowest."""
+        return max(0.9 * self._caps.cap_now * self.horizon_time, 2.0)
+
+    def _sees(self, a, b) -> bool:
+        if np.allclose(a, b):
+            return True
+        return bool(self._free.covers(LineString([a, b])))
+
+    def braking_speed(self, distance: float) -> float:
+        """m/s: the speed from which a constant ``MpcConfig.approach_decel`` deceleration stops in
+        ``distance`` m, so the reference reaches zero at the point in finite time instead of
+        creeping up to it."""
+        return math.sqrt(2.0 * self.config.approach_decel * max(distance, 0.0))
+
+    def _leg_targets(self, eta):
+        """A planned approach: the path to the staging point, the turn there, then the leg.
+
+        On the path the target runs one cruise-horizon ahead with the path's heading. Within
+        ``STAGE_ZONE`` m of the staging point the boat stops there and turns, by at most 90
+        degrees of target at a time in the approach's checked direction. Once lined up it
+        follows the leg: the berth heading at full weight, the velocity reference along the
+        leg's direction of travel, slowing to zero at the berth.
+        """
+        v, ap, tr = self.scenario.vessel, self.route.approach, self.route.tracker
+        goal = np.asarray(self.scenario.goal.pose, float)
+        w_full = self.base_weights[WEIGHT_NAMES.index("terminal_psi")]
+        if not self.staged:
+            err = float(np.hypot(*(eta[:2] - ap.staging[:2])))
+            if err < 1.5 and abs(wrap(eta[2] - goal[2])) < math.radians(10):
+                self.staged = True
+        if self.staged:
+            return self._on_leg(eta)
+        remaining = self._remaining()
+        aligned = abs(ap.turn) < math.radians(20)
+        if remaining > self.STAGE_ZONE or (aligned and remaining > 0.5):
+            # the path to the staging point; no stop when the path arrives lined up
+            reach = min(self.lookahead, self._reach_now())
+            xy = (self._visible_ahead(eta, reach, self.route.s_stage) if remaining > reach
+                  else ap.staging[:2])
+            to_go = tr.remaining(self.s) if aligned else remaining
+            ref_u = min(v.cruise_speed, self.braking_speed(to_go))
+            psi = tr.heading_at(min(self.s + self.lookahead, self.route.s_stage - 1e-6))
+            if aligned and remaining <= self.approach:
+                psi = goal[2]
+            return (np.array([xy[0], xy[1], eta[2] + wrap(psi - eta[2])]), np.array([ref_u, 0.0, 0.0]),
+                    self._weights(terminal_psi=self.config.transit_psi_weight))
+        return self._staging_turn(eta)
+
+    def _staging_turn(self, eta):
+        """At the staging point: stop there and turn the checked way round, by at most 90
+        degrees of target at a time."""
+        ap, goal = self.route.approach, self.scenario.goal.pose
+        left = wrap(goal[2] - eta[2])
+        if ap.turn != 0 and np.sign(left) != np.sign(ap.turn) and abs(left) > math.radians(30):
+            left += math.copysign(2 * math.pi, ap.turn)
+        psi_f = eta[2] + float(np.clip(left, -math.pi / 2, math.pi / 2))
+        self._point = ap.staging[:2]
+        return (np.array([ap.staging[0], ap.staging[1], psi_f]), np.zeros(3),
+                self._weights(terminal_psi=self.base_weights[WEIGHT_NAMES.index("terminal_psi")],
+                              cte=self.config.point_weight, stage_psi=self.config.leg_psi_weight))
+
+    def _on_leg(self, eta):
+        """Targets on the approach leg (see :meth:`_leg_targets`)."""
+        v, ap, tr = self.scenario.vessel, self.route.approach, self.route.tracker
+        goal = np.asarray(self.scenario.goal.pose, float)
+        remaining = tr.remaining(self.s)
+        speed = abs(v.surge[0]) if ap.kind == "stern" else v.cruise_speed
+        if ap.kind == "side":
+            speed = min(abs(v.sway[0]), abs(v.sway[1]))
+        # a target within reach at this step's speed cap (an unreachable one pins the plan to
+        # its bounds, and invites turning the boat to use surge instead of sway)
+        cap = self._caps.cap_now if ap.kind != "side" else 0.5 * self._caps.cap_now
+        speed = min(speed, cap)
+        reach = max(0.8 * speed * self.horizon_time, 1.0)
+        xy = tr.point_at(self.s + reach) if remaining > reach else goal[:2]
+        # along the leg, signed: past the berth the reference turns round
+        leg = goal[:2] - ap.staging[:2]
+        ahead = float(np.dot(goal[:2] - eta[:2], leg / max(np.linalg.norm(leg), 1e-9)))
+        ref = math.copysign(min(speed, self.braking_speed(abs(ahead))), ahead)
+        weights = {"terminal_psi": self.base_weights[WEIGHT_NAMES.index("terminal_psi")],
+                   "stage_psi": self.config.leg_psi_weight}
+        if remaining <= self.POINT_ZONE:
+            self._point = goal[:2]
+            weights["cte"] = self.config.point_weight
+        return (np.array([xy[0], xy[1], eta[2] + wrap(goal[2] - eta[2])]), ap.travel * ref,
+                self._weights(**weights))
 
     def _check_heading(self, eta: np.ndarray, t: float) -> None:
         """Start or end a turn back towards the path (transit only, never while holding)."""
@@ -243,7 +478,8 @@ class Supervisor:
             self._turn = None
             self.note(t, "turned_back", why)
             return
-        in_transit = self._remaining() > self.approach and not (self.route.astern and self.staged)
+        in_transit = self._remaining() > self.approach and not (
+            self.staged and (self.route.astern or self.route.staged_leg))
         retry_ok = t - self._turn_since >= 2 * cfg.turn_back_timeout
         if in_transit and retry_ok and self._hold_pose is None and abs(off) > math.radians(cfg.turn_back_deg):
             self._turn = _Turn(direction=1 if off >= 0 else -1, spot=np.array(eta[:2], float))
@@ -264,8 +500,12 @@ class Supervisor:
                                  hold_on_failure="no path after the harbor changed")
         if self._hold_pose is not None:
             if t - self._last_replan >= cfg.hold_retry:
-                return ReplanRequest("retry while holding", stopped, release=True)
+                return ReplanRequest("retry while holding", stopped, release=True,
+                                 exclude=tuple(self._excluded))
             return None
+        if self._stuck_pending:
+            self._stuck_pending = False
+            return ReplanRequest("no progress", stopped, exclude=tuple(self._excluded))
         if t - self._last_replan < cfg.replan_min_interval:
             return None
         blocking = self._blocking(traffic)
@@ -276,13 +516,15 @@ class Supervisor:
             names = ", ".join(traffic[i].name or f"vessel {i}" for i in blocking)
             self._blocked_since = None
             return ReplanRequest(f"path blocked by {names}", stopped,
-                                 hold_on_failure=f"every way blocked ({names})")
+                                 hold_on_failure=f"every way blocked ({names})",
+                                 exclude=tuple(self._excluded))
         self._blocked_since = None
         off = float(np.hypot(*(snap.eta[:2] - self.route.tracker.point_at(self.s))))
         if off > cfg.drift_limit:
-            return ReplanRequest(f"drifted {off:.1f} m off the path", stopped)
+            return ReplanRequest(f"drifted {off:.1f} m off the path", stopped,
+                                 exclude=tuple(self._excluded))
         if self._avoided and not any(i in stopped for i in self._avoided):
-            return ReplanRequest("the way cleared", stopped)
+            return ReplanRequest("the way cleared", stopped, exclude=tuple(self._excluded))
         return None
 
     def replanned(self, snap: Snapshot, request: ReplanRequest, route: Route | None,
@@ -296,12 +538,18 @@ class Supervisor:
             if request.hold_on_failure:
                 self._hold(snap, request.hold_on_failure)
             return
-        self._set_route(route)
+        same = (route.approach is not None and self.route.approach is not None
+                and route.approach.key == self.route.approach.key)
+        if same and self.staged and self.route.staged_leg:
+            self._set_route(route.leg_only(snap.eta), staged=True)  # lined up already: stay on the leg
+        else:
+            self._set_route(route)
         self._avoided = request.avoid
         self.replans += 1
         self.note(t, "replan", f"{request.reason}; new path {route.tracker.length:.1f} m")
         if request.release and self._hold_pose is not None:
             self._hold_pose = None
+            self._hold_since = None
             self.note(t, "resume", "a path exists again")
 
     def _hold(self, snap: Snapshot, why: str) -> None:
@@ -312,6 +560,7 @@ class Supervisor:
         eta, u = snap.eta, float(snap.nu[0])
         d = math.copysign(u * u / (2 * self.config.stop_decel[0]), u)
         self._hold_pose = eta + np.array([d * math.cos(eta[2]), d * math.sin(eta[2]), 0.0])
+        self._hold_since = snap.t
         self.note(snap.t, "hold", why)
 
     def _stopped(self, traffic: Sequence[Traffic]) -> list[int]:
@@ -329,3 +578,45 @@ class Supervisor:
         return [i for i in self._stopped(traffic)
                 if geometry.ellipse_polygon(traffic[i].center, traffic[i].semi_axes,
                                             traffic[i].heading).buffer(padding - 0.05).intersects(line)]
+
+
+class _SpeedCaps:
+    """The speed bound of each step: the harbor's limit, a slow zone near obstacles and moored
+    vessels, and a berthing speed in the last metres.
+
+    Each is a braking curve ``sqrt(v0^2 + 2 a d)``: ``v0`` at distance ``d0``, rising with the
+    distance as braking at ``a`` allows, so the bound never drops faster than a boat at the
+    bound can slow (the MPC's box shrinks smoothly as the boat closes in).
+    """
+
+    def __init__(self, scenario: Scenario, config):
+        self.scenario, self.config = scenario, config
+        self._harbor = None
+        self._shapes: list = []
+
+    def _obstacles(self, harbor) -> list:
+        if harbor is not self._harbor:
+            self._harbor = harbor
+            self._shapes = [ShapelyPolygon(o) for o in harbor.obstacles]
+            shapely.prepare(self._shapes)
+        return self._shapes
+
+    cap_now = math.inf  # the last cap computed
+
+    def cap(self, snap: Snapshot) -> float:
+        cfg, sc = self.config, self.scenario
+        v = sc.vessel
+        harbor = snap.harbor if snap.harbor is not None else sc.harbor
+        cap = float(harbor.speed_limit)
+        hull = geometry.hull_polygon(snap.eta, v.length, v.beam)
+        near = [float(o.distance(hull)) for o in self._obstacles(harbor)]
+        near += [float(geometry.traffic_ellipse(tr, 0.0).distance(hull)) for tr in snap.traffic
+                 if math.hypot(*tr.velocity) < cfg.stopped_speed]
+        if near:
+            d = max(min(near) - cfg.slow_zone[0], 0.0)
+            cap = min(cap, math.sqrt(cfg.slow_zone[1] ** 2 + 2 * cfg.slow_zone[2] * d))
+        goal = sc.goal.pose
+        d = math.hypot(snap.eta[0] - goal[0], snap.eta[1] - goal[1])
+        cap = min(cap, math.sqrt(cfg.berthing[0] ** 2 + 2 * cfg.berthing[1] * d))
+        self.cap_now = cap
+        return cap

@@ -31,10 +31,14 @@ struct Params<'a> {
     span: [f64; 3],
     w: &'a [f64],
     off: f64,
+    half: [f64; 2], // L/2, B/2: the real hull rectangle
     // moving obstacles: cos and sin of the rotation, 1/a^2 and 1/b^2, on flag
     mov_trig: [[f64; 4]; N_MOVING],
     mov_on: [bool; N_MOVING],
     static_on: [bool; N_STATIC],
+    // per static slot: how far from the hull centre its terms can reach (circles: |off| plus
+    // the circle padding beyond the half-spaces; hull terms: the grown rectangle's half-diagonal)
+    static_reach: [f64; N_STATIC],
     boundary_on: [bool; N_BOUNDARY],
     // path segments: start, direction, 1 / (|seg|^2 + eps)
     seg: [[f64; 5]; N_PATH - 1],
@@ -78,9 +82,11 @@ impl<'a> Params<'a> {
             span,
             w: &p[OFF_WEIGHTS..OFF_REF_OFFSET],
             off: p[OFF_REF_OFFSET],
+            half: [p[OFF_HULL_HALF], p[OFF_HULL_HALF + 1]],
             mov_trig,
             mov_on,
             static_on,
+            static_reach: [f64::INFINITY; N_STATIC],
             boundary_on,
         }
     }
@@ -99,20 +105,30 @@ impl<'a> Params<'a> {
             y0 = y0.min(e[1]);
             y1 = y1.max(e[1]);
         }
-        let r = self.off.abs();
-        let corners = [(x0 - r, y0 - r), (x1 + r, y0 - r), (x1 + r, y1 + r), (x0 - r, y1 + r)];
+        let grown = |r: f64| [(x0 - r, y0 - r), (x1 + r, y0 - r), (x1 + r, y1 + r), (x0 - r, y1 + r)];
+        let corners = grown(self.off.abs());
         if !corners.iter().all(|&(x, y)| x.is_finite() && y.is_finite()) {
             return;
         }
+        let (hx, hy) = (self.half[0].abs(), self.half[1].abs());
+        let half_diag = (hx * hx + hy * hy).sqrt();
         for n in 0..N_STATIC {
             if !self.static_on[n] {
                 continue;
             }
             let s = &self.p[OFF_STATIC + n * STATIC_WIDTH..OFF_STATIC + (n + 1) * STATIC_WIDTH];
+            // circles: within |off| of a centre, against the half-spaces moved out by circle_pad;
+            // hull corners and the vertex test: within the grown rectangle's half-diagonal
+            let hull_on = s[STATIC_CORNER_SCALE] != 0.0 || s[STATIC_VERTEX_SCALE] != 0.0;
+            let m_v = s[STATIC_MARGIN].abs();
+            let r = if hull_on { self.off.abs().max(((hx + m_v).powi(2) + (hy + m_v).powi(2)).sqrt()) } else { self.off.abs() };
+            let box_n = grown(r);
+            let shift = s[STATIC_CIRCLE_PAD].max(0.0);
+            self.static_reach[n] = r + shift + PRUNE_MARGIN;
             for m in 0..HALFSPACES_PER_OBSTACLE {
                 let o = STATIC_HALFSPACES + m * HALFSPACE_WIDTH;
                 let (ax, ay, b) = (s[o + HALFSPACE_NORMAL], s[o + HALFSPACE_NORMAL + 1], s[o + HALFSPACE_OFFSET]);
-                if corners.iter().all(|&(x, y)| b - ax * x - ay * y <= -PRUNE_MARGIN) {
+                if box_n.iter().all(|&(x, y)| b + shift - ax * x - ay * y <= -PRUNE_MARGIN) {
                     self.static_on[n] = false;
                     break;
                 }
@@ -122,7 +138,10 @@ impl<'a> Params<'a> {
             if self.boundary_on[m] {
                 let row = &self.p[OFF_BOUNDARY + m * BOUNDARY_WIDTH..];
                 let (ax, ay, b) = (row[BOUNDARY_NORMAL], row[BOUNDARY_NORMAL + 1], row[BOUNDARY_OFFSET]);
-                if corners.iter().all(|&(x, y)| ax * x + ay * y - b <= -PRUNE_MARGIN) {
+                let hull_on = row[BOUNDARY_HULL_ON] != 0.0;
+                let r = if hull_on { self.off.abs().max(half_diag) } else { self.off.abs() };
+                let shift = if hull_on { row[BOUNDARY_CORNER_PAD].min(0.0) } else { 0.0 };
+                if grown(r).iter().all(|&(x, y)| ax * x + ay * y - b - shift <= -PRUNE_MARGIN) {
                     self.boundary_on[m] = false;
                 }
             }
@@ -143,6 +162,29 @@ impl<'a> Params<'a> {
                 }
             }
         }
+    }
+
+    /// The static slots whose terms can be non-zero at a stage whose hull centre is `eta`: a
+    /// slot is skipped when the centre lies farther than the slot's reach outside one of its
+    /// half-spaces (every term is then exactly zero, so skipping it changes nothing, bit for bit).
+    #[inline]
+    fn live_at(&self, eta: &[f64; 3]) -> [bool; N_STATIC] {
+        let mut live = self.static_on;
+        for n in 0..N_STATIC {
+            if !live[n] {
+                continue;
+            }
+            let s = &self.p[OFF_STATIC + n * STATIC_WIDTH..OFF_STATIC + (n + 1) * STATIC_WIDTH];
+            for m in 0..HALFSPACES_PER_OBSTACLE {
+                let o = STATIC_HALFSPACES + m * HALFSPACE_WIDTH;
+                let out = s[o + HALFSPACE_NORMAL] * eta[0] + s[o + HALFSPACE_NORMAL + 1] * eta[1] - s[o + HALFSPACE_OFFSET];
+                if out > self.static_reach[n] {
+                    live[n] = false;
+                    break;
+                }
+            }
+        }
+        live
     }
 
     #[inline]
@@ -231,7 +273,7 @@ fn control_cost(pr: &Params, nu: &[f64; 3], prev: &[f64; 3], grad: Option<(&mut 
 
 /// Obstacle, boundary and moving terms at point q at time t; adds dJ/dq into g.
 #[inline]
-fn point_cost(pr: &Params, q: [f64; 2], t: f64, g: Option<&mut [f64; 2]>) -> f64 {
+fn point_cost(pr: &Params, live: &[bool; N_STATIC], q: [f64; 2], t: f64, g: Option<&mut [f64; 2]>) -> f64 {
     let p = pr.p;
     let w = pr.w;
     let mut gx = 0.0;
@@ -258,16 +300,17 @@ fn point_cost(pr: &Params, q: [f64; 2], t: f64, g: Option<&mut [f64; 2]>) -> f64
     // static polygons: scale * prod_m [h_m]_+^2, zero unless q is inside every half-space
     let mut jo = 0.0;
     'slots: for n in 0..N_STATIC {
-        if !pr.static_on[n] {
+        if !live[n] {
             continue;
         }
         let s = &p[OFF_STATIC + n * STATIC_WIDTH..OFF_STATIC + (n + 1) * STATIC_WIDTH];
         // half-space m: normal at s[hs(m) + HALFSPACE_NORMAL..], offset at s[hs(m) + HALFSPACE_OFFSET]
         let hs = |m: usize| STATIC_HALFSPACES + m * HALFSPACE_WIDTH;
+        let pad = s[STATIC_CIRCLE_PAD];
         let mut h = [0.0; HALFSPACES_PER_OBSTACLE];
         for m in 0..HALFSPACES_PER_OBSTACLE {
             let o = hs(m);
-            let hm = s[o + HALFSPACE_OFFSET] - s[o + HALFSPACE_NORMAL] * q[0]
+            let hm = s[o + HALFSPACE_OFFSET] + pad - s[o + HALFSPACE_NORMAL] * q[0]
                 - s[o + HALFSPACE_NORMAL + 1] * q[1];
             if hm <= 0.0 {
                 continue 'slots;
@@ -328,6 +371,135 @@ fn point_cost(pr: &Params, q: [f64; 2], t: f64, g: Option<&mut [f64; 2]>) -> f64
     w[W_OBSTACLE] * jo + w[W_BOUNDARY] * jb + w[W_MOVING] * jd
 }
 
+/// Product-of-squared-hinges term `scale * prod_m [h_m]_+^2` of the static slot `s`'s
+/// half-spaces at point q; adds `weight * d/dq` into g. Zero (and no gradient) unless q is
+/// inside every half-space.
+#[inline]
+fn polygon_term(s: &[f64], q: [f64; 2], scale: f64, weight: f64, g: &mut [f64; 2], want: bool) -> f64 {
+    let hs = |m: usize| STATIC_HALFSPACES + m * HALFSPACE_WIDTH;
+    let mut h = [0.0; HALFSPACES_PER_OBSTACLE];
+    for m in 0..HALFSPACES_PER_OBSTACLE {
+        let o = hs(m);
+        let hm = s[o + HALFSPACE_OFFSET] - s[o + HALFSPACE_NORMAL] * q[0] - s[o + HALFSPACE_NORMAL + 1] * q[1];
+        if hm <= 0.0 {
+            return 0.0;
+        }
+        h[m] = hm;
+    }
+    let mut prod = scale;
+    for m in 0..HALFSPACES_PER_OBSTACLE {
+        prod *= h[m] * h[m];
+    }
+    if want {
+        for m in 0..HALFSPACES_PER_OBSTACLE {
+            let mut others = scale;
+            for l in 0..HALFSPACES_PER_OBSTACLE {
+                if l != m {
+                    others *= h[l] * h[l];
+                }
+            }
+            let d = weight * others * 2.0 * h[m];
+            g[0] -= d * s[hs(m) + HALFSPACE_NORMAL];
+            g[1] -= d * s[hs(m) + HALFSPACE_NORMAL + 1];
+        }
+    }
+    prod
+}
+
+/// The real hull rectangle's terms at pose eta (`ocp.Formulation.hull_terms`): every corner
+/// against each static polygon grown by its margin, every polygon vertex against the hull
+/// rectangle grown by the margin (body frame), every corner inside the boundary rows that have
+/// `hull_on`. Adds dJ/d eta into g when given. `(s, c)` is `eta[2].sin_cos()`.
+#[inline]
+fn hull_cost(pr: &Params, live: &[bool; N_STATIC], eta: &[f64; 3], (sn, c): (f64, f64), g: Option<&mut [f64; 3]>) -> f64 {
+    let p = pr.p;
+    let wh = pr.w[W_HULL];
+    let want = g.is_some();
+    let [hx, hy] = pr.half;
+    let mut corners = [[0.0; 2]; 4];
+    let mut dcorner = [[0.0; 2]; 4]; // d corner / d psi
+    for (i, (fx, fy)) in [(1.0, 1.0), (1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0)].into_iter().enumerate() {
+        let (ox, oy) = (fx * hx, fy * hy);
+        corners[i] = [eta[0] + c * ox - sn * oy, eta[1] + sn * ox + c * oy];
+        dcorner[i] = [-sn * ox - c * oy, c * ox - sn * oy];
+    }
+    let mut j = 0.0;
+    let mut gq = [[0.0; 2]; 4]; // dJ/d corner
+    let mut ge = [0.0; 3]; // dJ/d eta from the vertex terms
+    for n in 0..N_STATIC {
+        if !live[n] {
+            continue;
+        }
+        let s = &p[OFF_STATIC + n * STATIC_WIDTH..OFF_STATIC + (n + 1) * STATIC_WIDTH];
+        let on = s[STATIC_ON];
+        let k_c = s[STATIC_CORNER_SCALE];
+        if k_c != 0.0 {
+            for i in 0..4 {
+                j += on * polygon_term(s, corners[i], k_c, wh * on, &mut gq[i], want);
+            }
+        }
+        let k_v = s[STATIC_VERTEX_SCALE];
+        if k_v != 0.0 {
+            let m = s[STATIC_MARGIN];
+            let (lx, ly) = (hx + m, hy + m);
+            for i in 0..HALFSPACES_PER_OBSTACLE {
+                let vx = s[STATIC_VERTICES + 2 * i] - eta[0];
+                let vy = s[STATIC_VERTICES + 2 * i + 1] - eta[1];
+                let dx = c * vx + sn * vy;
+                let dy = -sn * vx + c * vy;
+                let (e1, e2, e3, e4) = (lx - dx, lx + dx, ly - dy, ly + dy);
+                if e1 <= 0.0 || e2 <= 0.0 || e3 <= 0.0 || e4 <= 0.0 {
+                    continue;
+                }
+                let pp = e1 * e2 * e3 * e4;
+                j += on * k_v * pp * pp;
+                if want {
+                    let k = wh * on * k_v * 2.0 * pp;
+                    let d_dx = k * (e1 - e2) * e3 * e4;
+                    let d_dy = k * (e3 - e4) * e1 * e2;
+                    // dx = c vx + s vy, dy = -s vx + c vy, v = vertex - centre
+                    ge[0] += d_dx * (-c) + d_dy * sn;
+                    ge[1] += d_dx * (-sn) + d_dy * (-c);
+                    ge[2] += d_dx * dy - d_dy * dx;
+                }
+            }
+        }
+    }
+    for m in 0..N_BOUNDARY {
+        if !pr.boundary_on[m] {
+            continue;
+        }
+        let row = &p[OFF_BOUNDARY + m * BOUNDARY_WIDTH..];
+        let on = row[BOUNDARY_HULL_ON];
+        if on == 0.0 {
+            continue;
+        }
+        let (ax, ay) = (row[BOUNDARY_NORMAL], row[BOUNDARY_NORMAL + 1]);
+        let b = row[BOUNDARY_OFFSET] + row[BOUNDARY_CORNER_PAD];
+        for i in 0..4 {
+            let v = ax * corners[i][0] + ay * corners[i][1] - b;
+            if v > 0.0 {
+                j += on * v * v;
+                if want {
+                    gq[i][0] += wh * on * 2.0 * v * ax;
+                    gq[i][1] += wh * on * 2.0 * v * ay;
+                }
+            }
+        }
+    }
+    if let Some(g) = g {
+        for i in 0..4 {
+            g[0] += gq[i][0];
+            g[1] += gq[i][1];
+            g[2] += gq[i][0] * dcorner[i][0] + gq[i][1] * dcorner[i][1];
+        }
+        for i in 0..3 {
+            g[i] += ge[i];
+        }
+    }
+    wh * j
+}
+
 /// Squared distance from q to the path window; adds its gradient (times `weight`) into g.
 #[inline]
 fn cross_track(pr: &Params, q: [f64; 2], weight: f64, g: Option<&mut [f64; 2]>) -> f64 {
@@ -362,25 +534,33 @@ fn cross_track(pr: &Params, q: [f64; 2], weight: f64, g: Option<&mut [f64; 2]>) 
 #[inline]
 fn state_cost(pr: &Params, eta: &[f64; 3], (s, c): (f64, f64), k: usize, g: Option<&mut [f64; 3]>) -> f64 {
     let t = k as f64 * DT;
+    let live = pr.live_at(eta);
     let (hx, hy) = (pr.off * c, pr.off * s);
     let pts = [[eta[0] + hx, eta[1] + hy], [eta[0], eta[1]], [eta[0] - hx, eta[1] - hy]];
     let sigma = [1.0, 0.0, -1.0];
+    // every stage's heading towards eta_f's: w 2 (1 - cos dpsi)
+    let w_psi = pr.w[W_STAGE_PSI];
+    let dpsi = eta[2] - pr.p[OFF_ETA_F + 2];
+    let j_psi = if w_psi != 0.0 { w_psi * 2.0 * (1.0 - dpsi.cos()) } else { 0.0 };
     match g {
         None => {
             let mut j = cross_track(pr, pts[1], pr.w[W_CTE], None);
             for q in pts {
-                j += point_cost(pr, q, t, None);
+                j += point_cost(pr, &live, q, t, None);
             }
-            j
+            j + hull_cost(pr, &live, eta, (s, c), None) + j_psi
         }
         Some(g) => {
-            let mut j = 0.0;
+            if w_psi != 0.0 {
+                g[2] += 2.0 * w_psi * dpsi.sin();
+            }
+            let mut j = hull_cost(pr, &live, eta, (s, c), Some(&mut *g)) + j_psi;
             for (i, q) in pts.iter().enumerate() {
                 let mut gq = [0.0; 2];
                 if i == 1 {
                     j += cross_track(pr, *q, pr.w[W_CTE], Some(&mut gq));
                 }
-                j += point_cost(pr, *q, t, Some(&mut gq));
+                j += point_cost(pr, &live, *q, t, Some(&mut gq));
                 g[0] += gq[0];
                 g[1] += gq[1];
                 // d q / d psi = sigma * off * (-sin, cos)

@@ -1,0 +1,276 @@
+"""The approach: the last part of a docking, from open water into the berth, in (x, y, psi).
+
+The transit is the thesis's visibility-graph path for a point. The approach is planned against
+the real hull rectangle, because that is where the point model breaks: the boat must arrive
+lined up with the berth, enter it bow first, stern first or sideways, and turn only where there
+is room to turn.
+
+An :class:`Approach` is a *staging pose* (the berth heading, at some distance out along one of
+the berth's axes) and a straight *leg* from it into the berth. The boat sails the path to the
+staging point, turns there to the berth heading (on the spot, in the direction whose swept
+footprint is clear), then follows the leg: ahead (``bow``), astern (``stern``) or crabbing
+(``side``). A candidate is feasible when, on the real hull rectangle,
+
+- the path's end (the staging point) lies in the planner's free water;
+- the hull sweeping the leg (the convex hull of the rectangles at its two ends) keeps the margin;
+- the turn at the staging point, from the heading the path arrives with to the berth heading,
+  sampled every 5 degrees, keeps the margin.
+
+"Keeps the margin" means ``harbor.safety_margin`` from every obstacle and inside the boundary;
+an obstacle the berth itself is closer to (its own pier, the boats beside a slip) is cleared by
+what the berth pose leaves it, less 2 cm. Candidates are ranked by the time they take (path at
+cruise speed, the leg at its slow speed, the turn at a gentle yaw rate); ``goal.approach``
+restricts the kinds. When no candidate is feasible the route falls back to the direct path to
+the berth (the last resort), so a cramped berth is still tried.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Sequence
+
+import numpy as np
+import shapely
+from shapely.geometry import Point
+from shapely.geometry import Polygon as ShapelyPolygon
+
+from . import geometry, planner
+from .scenario import Harbor, Scenario
+
+__all__ = ["Approach", "ApproachPlan", "KINDS", "berth_requirements", "plan_approach", "route_maps"]
+
+KINDS = ("bow", "stern", "side")
+#: body-frame direction of travel on the leg, per kind (side: set by which side the boat is on)
+_LEG_SPEED = {"bow": 0.5, "stern": 0.4, "side": 0.25}  # m/s, for ranking only
+_TURN_RATE = 0.12  # rad/s, for ranking only
+_TURN_STEP = math.radians(5.0)
+_OWN_SLACK = 0.02  # m below the berth pose's own clearance that the leg may come
+DIRECT = "direct"
+
+
+@dataclass(frozen=True, eq=False)
+class Approach:
+    """One way into the berth."""
+
+    kind: str  # "bow", "stern", "side" or "direct" (the fallback: the path straight to the berth)
+    staging: np.ndarray  # (3,) x, y (m), psi (rad): lined up with the berth
+    travel: np.ndarray  # (3,) body-frame unit direction of travel on the leg (u, v, 0)
+    distance: float  # m, staging point to the berth
+    turn: float  # rad, signed turn at the staging point (+ to port)
+
+    @property
+    def key(self) -> tuple[str, float]:
+        return (self.kind, round(self.distance, 3))
+
+    def describe(self) -> str:
+        if self.kind == DIRECT:
+            return "direct (no staging pose fits)"
+        return (f"{self.kind} from {self.distance:.1f} m out, staging ({self.staging[0]:.1f}, "
+                f"{self.staging[1]:.1f}), turn {math.degrees(self.turn):+.0f}°")
+
+
+@dataclass(frozen=True, eq=False)
+class ApproachPlan:
+    """A transit path to the staging point plus the approach that follows it."""
+
+    approach: Approach
+    path: np.ndarray  # (M, 2): start ... staging point, berth
+    s_stage: float  # m along ``path`` of the staging point
+    cost: float  # s, the ranking estimate
+    rejected: tuple[str, ...] = ()  # why other candidates were not taken (for messages)
+
+
+def berth_requirements(scenario: Scenario, harbor: Harbor) -> tuple[np.ndarray, float]:
+    """The clearance the approach must keep: per obstacle, and to the boundary.
+
+    ``safety_margin`` everywhere, except where the berth pose itself is closer: there, what
+    the berth leaves, less 2 cm (the berth's own pier, the neighbours of a slip).
+    """
+    v, m = scenario.vessel, harbor.safety_margin
+    hull = geometry.hull_polygon(scenario.goal.pose, v.length, v.beam)
+    own = geometry.obstacle_clearances(hull, harbor) if harbor.obstacles else np.zeros(0)
+    req = np.minimum(m, np.maximum(own - _OWN_SLACK, 0.0))
+    inside = geometry.boundary_clearance(hull, harbor.boundary)
+    return req, float(min(m, max(inside - _OWN_SLACK, 0.0)))
+
+
+class _Checker:
+    """Real-hull clearance tests against one harbor."""
+
+    def __init__(self, scenario: Scenario, harbor: Harbor):
+        self.v = scenario.vessel
+        self.obstacles = [ShapelyPolygon(o) for o in harbor.obstacles]
+        shapely.prepare(self.obstacles)
+        self.boundary = ShapelyPolygon(harbor.boundary)
+        self.req, self.req_boundary = berth_requirements(scenario, harbor)
+
+    def clear(self, shape) -> str | None:
+        """None if ``shape`` keeps the required clearances, else what it comes too close to."""
+        if not self.boundary.buffer(-self.req_boundary, join_style="mitre").covers(shape):
+            return "the boundary"
+        for i, (obs, need) in enumerate(zip(self.obstacles, self.req)):
+            if obs.distance(shape) < need - 1e-9:
+                return f"obstacle {i}"
+        return None
+
+    def hull(self, pose):
+        return geometry.hull_polygon(pose, self.v.length, self.v.beam)
+
+    def leg(self, staging, goal):
+        return shapely.convex_hull(shapely.union(self.hull(staging), self.hull(goal)))
+
+    def turn(self, xy, psi_from: float, turn: float) -> str | None:
+        n = max(int(math.ceil(abs(turn) / _TURN_STEP)), 1)
+        for k in range(n + 1):
+            why = self.clear(self.hull((xy[0], xy[1], psi_from + turn * k / n)))
+            if why:
+                return why
+        return None
+
+
+@lru_cache(maxsize=32)
+def _checker(scenario: Scenario, harbor: Harbor) -> _Checker:
+    return _Checker(scenario, harbor)
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _candidates(scenario: Scenario, kinds: Sequence[str]):
+    """(kind, staging pose, travel, distance), nearest first within each kind."""
+    v, goal = scenario.vessel, np.asarray(scenario.goal.pose, float)
+    psi = goal[2]
+    h = np.array([math.cos(psi), math.sin(psi)])
+    n = np.array([-math.sin(psi), math.cos(psi)])
+    out = []
+    for kind in kinds:
+        if kind in ("bow", "stern"):
+            sign = -1.0 if kind == "bow" else 1.0  # bow: staging behind the berth, drive ahead
+            for d in (1.0, 1.5, 2.0, 3.0, 4.0, 5.0):
+                dist = d * v.length
+                out.append((kind, np.array([*(goal[:2] + sign * dist * h), psi]),
+                            np.array([-sign, 0.0, 0.0]), dist))
+        else:
+            for d in (1.5, 2.5, 4.0):
+                dist = d * v.beam
+                for side in (1.0, -1.0):  # staging to port (+n) or starboard of the berth
+                    out.append(("side", np.array([*(goal[:2] + side * dist * n), psi]),
+                                np.array([0.0, -side, 0.0]), dist))
+    return out
+
+
+PLAN_BUFFER = 0.3  # m of extra padding the transit path keeps when the harbor leaves room
+
+
+@lru_cache(maxsize=32)
+def route_maps(harbor: Harbor, vessel) -> tuple[planner.PaddedMap, ...]:
+    """The padded maps a route is planned in, in order of preference: padded by ``PLAN_BUFFER``
+    more than the MPC's circles need (a path that hugs a padded corner leaves the real hull
+    exactly the margin there, and the MPC's soft terms give a little of it away), then exact."""
+    exact = planner.padded_map(harbor, vessel)
+    try:
+        roomy = planner.padded_map(harbor, vessel, exact.padding + PLAN_BUFFER)
+    except planner.PlanningError:
+        return (exact,)
+    return (roomy, exact)
+
+
+def plan_approach(scenario: Scenario, harbor: Harbor, pmap, start_eta,
+                  exclude: Sequence[tuple[str, float]] = (), kinds: Sequence[str] | None = None
+                  ) -> ApproachPlan:
+    """The cheapest feasible approach from ``start_eta``, and the path to its staging point.
+
+    Parameters
+    ----------
+    pmap : a ``planner.PaddedMap``, or several to try in order (the first in which some
+        approach is feasible is used; see :func:`route_maps`).
+    exclude : approach keys (``Approach.key``) not to use again (they got stuck).
+    kinds : the kinds to try; default from ``goal.approach`` ("auto": all of them).
+
+    Raises
+    ------
+    planner.PlanningError
+        Not even the direct path to the berth exists; the message names the berth.
+    """
+    pmaps = list(pmap) if isinstance(pmap, (list, tuple)) else [pmap]
+    rejected: list[str] = []
+    for m in pmaps:
+        plan = _plan_in(scenario, harbor, m, start_eta, exclude, kinds, rejected)
+        if plan is not None:
+            return plan
+    # The last resort: the direct path to the berth (the MPC's circles find their own way in).
+    goal = np.asarray(scenario.goal.pose, float)
+    start = np.asarray(start_eta, float)
+    error = None
+    for m in reversed(pmaps):  # the exact map first: it leaves the most water
+        try:
+            path = planner.plan_path(m, start[:2], goal[:2])
+            break
+        except planner.PlanningError as exc:
+            error = exc
+    else:
+        raise planner.PlanningError(f"no approach into the berth {_pose(goal)}: {error}") from None
+    return ApproachPlan(Approach(DIRECT, goal.copy(), np.array([1.0, 0.0, 0.0]), 0.0, 0.0),
+                        path, _length(path), math.inf, tuple(rejected))
+
+
+def _plan_in(scenario, harbor, pmap, start_eta, exclude, kinds, rejected) -> ApproachPlan | None:
+    """The cheapest feasible approach with the transit path planned in ``pmap``, or None."""
+    v, goal = scenario.vessel, np.asarray(scenario.goal.pose, float)
+    if kinds is None:
+        kinds = KINDS if scenario.goal.approach == "auto" else (scenario.goal.approach,)
+    check = _checker(scenario, harbor)
+    start = np.asarray(start_eta, float)
+    best: ApproachPlan | None = None
+    excluded = set(exclude)
+    for kind, staging, travel, dist in _candidates(scenario, kinds):
+        if (kind, round(dist, 3)) in excluded:
+            continue
+        if best is not None and dist / _LEG_SPEED[kind] >= best.cost:
+            continue  # cannot beat the best: its leg alone takes longer
+        label = f"{kind} {dist:.1f} m"
+        if not pmap.free.covers(Point(staging[:2])):
+            rejected.append(f"{label}: staging point not in free water")
+            continue
+        why = check.clear(check.leg(staging, goal))
+        if why:
+            rejected.append(f"{label}: leg too close to {why}")
+            continue
+        try:
+            path = planner.plan_path(pmap, start[:2], staging[:2])
+        except (planner.PlanningError, ValueError) as exc:
+            rejected.append(f"{label}: {exc}")
+            continue
+        arrive = _arrival_heading(path, start[2])
+        turn = _wrap(staging[2] - arrive)
+        why = check.turn(staging[:2], arrive, turn)
+        if why and abs(turn) > math.radians(30):  # the other way round
+            alt = turn - math.copysign(2 * math.pi, turn)
+            if check.turn(staging[:2], arrive, alt) is None:
+                turn, why = alt, None
+        if why:
+            rejected.append(f"{label}: no room to turn at the staging point ({why})")
+            continue
+        length = _length(path)
+        cost = length / v.cruise_speed + dist / _LEG_SPEED[kind] + abs(turn) / _TURN_RATE
+        if best is None or cost < best.cost:
+            full = np.vstack([path, goal[None, :2]])
+            best = ApproachPlan(Approach(kind, staging, travel, dist, turn), full, length, cost)
+    if best is not None:
+        return ApproachPlan(best.approach, best.path, best.s_stage, best.cost, tuple(rejected))
+    return None
+
+
+def _arrival_heading(path: np.ndarray, start_psi: float) -> float:
+    d = path[-1] - path[-2] if len(path) >= 2 else np.zeros(2)
+    return float(math.atan2(d[1], d[0])) if np.hypot(*d) > 1e-6 else float(start_psi)
+
+
+def _length(path: np.ndarray) -> float:
+    return float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))) if len(path) > 1 else 0.0
+
+
+def _pose(goal) -> str:
+    return f"({goal[0]:g}, {goal[1]:g}, {math.degrees(goal[2]):g}°)"

@@ -1,0 +1,105 @@
+"""Generated berths and random starts, for testing a harbor beyond its shipped scenarios.
+
+``pier_berths`` puts a berth alongside every face of every obstacle that is long enough for the
+hull, in both headings, ``offset`` m off the face (hull side to face), and keeps the poses that
+are valid scenario goals (hull inside the boundary and ``safety_margin`` from every obstacle).
+``random_starts`` draws start poses in free water with a random heading, seeded.
+``variants`` combines them into scenarios.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Iterator
+
+import numpy as np
+
+from . import geometry
+from .scenario import FieldError, Goal, Scenario
+
+__all__ = ["Berth", "pier_berths", "random_starts", "variants"]
+
+
+@dataclass(frozen=True)
+class Berth:
+    obstacle: int  # index in harbor.obstacles
+    face: int  # edge index of that obstacle (vertex face -> face + 1)
+    pose: tuple[float, float, float]  # x, y (m), psi (rad)
+
+    @property
+    def label(self) -> str:
+        return f"o{self.obstacle}f{self.face}h{round(math.degrees(self.pose[2])) % 360:03d}"
+
+
+def pier_berths(scenario: Scenario, offset: float = 1.0, min_face: float | None = None) -> list[Berth]:
+    """Every face at least ``min_face`` long (default: the hull length), both headings."""
+    v, harbor = scenario.vessel, scenario.harbor
+    min_face = v.length if min_face is None else min_face
+    out = []
+    for i, poly in enumerate(harbor.obstacles):
+        p = geometry.orient_ccw(np.asarray(poly, float))
+        for j in range(len(p)):
+            a, b = p[j], p[(j + 1) % len(p)]
+            d = b - a
+            length = float(np.hypot(*d))
+            if length < min_face:
+                continue
+            t = d / length
+            n = np.array([t[1], -t[0]])  # outward normal of a counter-clockwise polygon
+            centre = (a + b) / 2 + n * (offset + v.beam / 2)
+            psi = math.atan2(t[1], t[0])
+            for heading in (psi, psi + math.pi):
+                pose = (float(centre[0]), float(centre[1]), float(math.remainder(heading, 2 * math.pi)))
+                if _valid_goal(scenario, pose):
+                    out.append(Berth(i, j, pose))
+    return out
+
+
+def _valid_goal(scenario: Scenario, pose) -> bool:
+    try:
+        replace(scenario, goal=replace(scenario.goal, pose=pose))
+    except (FieldError, ValueError):
+        return False
+    return True
+
+
+def random_starts(scenario: Scenario, n: int, seed: int, clearance: float = 3.0,
+                  tries: int = 10000) -> list[tuple[float, float, float]]:
+    """``n`` start poses in free water (hull ``clearance`` m from everything), random heading."""
+    rng = np.random.default_rng(seed)
+    v, harbor = scenario.vessel, scenario.harbor
+    box = np.asarray(harbor.boundary, float)
+    lo, hi = box.min(axis=0), box.max(axis=0)
+    out = []
+    for _ in range(tries):
+        if len(out) == n:
+            break
+        pose = (float(rng.uniform(lo[0], hi[0])), float(rng.uniform(lo[1], hi[1])),
+                float(rng.uniform(-math.pi, math.pi)))
+        hull = geometry.hull_polygon(pose, v.length, v.beam)
+        if geometry.clearance(hull, harbor) < clearance:
+            continue
+        try:
+            out.append(replace(scenario, start=pose).start)
+        except (FieldError, ValueError):
+            continue
+    if len(out) < n:
+        raise ValueError(f"found only {len(out)} of {n} random starts in {tries} tries")
+    return out
+
+
+def variants(scenario: Scenario, starts: int = 3, seed: int = 0, offset: float = 1.0
+             ) -> Iterator[Scenario]:
+    """One scenario per (generated berth, random start), named ``<name>-<berth>-s<k>``."""
+    berths = pier_berths(scenario, offset)
+    for b_i, berth in enumerate(berths):
+        for k, start in enumerate(random_starts(scenario, starts, seed + 1000 * b_i)):
+            goal = Goal(pose=berth.pose, position_tolerance=scenario.goal.position_tolerance,
+                        heading_tolerance=scenario.goal.heading_tolerance,
+                        time_limit=max(scenario.goal.time_limit, 600.0),
+                        approach=scenario.goal.approach, settle_time=scenario.goal.settle_time)
+            try:
+                yield replace(scenario, name=f"{scenario.name}-{berth.label}-s{k}", start=start,
+                              goal=goal, traffic=(), events=())
+            except (FieldError, ValueError):
+                continue  # the start is too close to the berth pose itself
