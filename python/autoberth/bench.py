@@ -10,7 +10,10 @@ Rows:
 
 - ``ipopt-ms``, ``ipopt-ss``, ``fatrop``: each baseline at its best, on the NLP sized to the
   slots switched on at that step (``solvers.casadi_nlp.SlotSized``); ``*-full``: the same on
-  the full layout, every slot evaluated;
+  the full layout, every slot evaluated; ``ipopt-ms-jit``, ``fatrop-jit``: the sized ones with
+  the NLP's functions compiled to C (``solvers.casadi_nlp.jit_library``, cached in build/jit;
+  ``bench.json`` records per size whether it was compiled or loaded from the cache, and the
+  seconds), not in the default list: the first run compiles ~30 s per size and solver;
 - ``panoc-rt4.5``, ``panoc-rt10``: PANOC with the real-time wall-clock cap (4.5 ms, 10 ms) on
   the same problems: how often the cap binds and what it costs. Timing-dependent by nature, so
   measured apart from the reproducible rows.
@@ -245,6 +248,17 @@ def _markdown(prov: dict, summary: dict, closed: dict, names: list[str], records
             f"{'—' if n == DRIVER else f(s['cost_within_1pct_where_cost_ge_1e-3'], '{:.1%}')} "
             f"({s['steps_cost_ge_1e-3']}) | {'—' if n == DRIVER else f(s['cost_within_1pct_or_1e-6'], '{:.1%}')} | "
             f"{s['failures']} | {s['capped']} | {f(s['max_bound_violation'], '{:.1e}')} |")
+    jit = prov.get("baseline_jit", {})
+    if jit:
+        lines += ["", "## Compiled baselines (C generated, compiled with gcc once per size, cached)", "",
+                  "| solver | sizes | compiled | from the cache | compile s (total) | generate + load s (median) |",
+                  "|---|---|---|---|---|---|"]
+        for n, per in jit.items():
+            infos = list(per.values())
+            built = [i for i in infos if not i["cached"]]
+            lines.append(f"| {n} | {len({t.split('/', 1)[1] for t in per})} | {len(built)} | "
+                         f"{len(infos) - len(built)} | {sum(i['compile_s'] for i in built):.1f} | "
+                         f"{np.median([i['generate_s'] + i['load_s'] for i in infos]):.2f} |")
     d = summary[DRIVER]
     lines += ["", "## PANOC's iterations (no clock: tolerance or iteration cap)", "",
               "| median | p95 | p99 | max | steps at the iteration cap |", "|---|---|---|---|---|",
@@ -362,15 +376,21 @@ def run_bench(scenarios, solver_names, horizons=(40,), out: Path = Path("bench-o
     closed: dict = {}
     with Progress(console=console, transient=True) as bar:
         builds: dict = {}
+        jits: dict = {}
         for sc in scenarios:
             solvers = {n: _solver(n, sizes) for n in names}
-            for n, sv in solvers.items():  # NLP construction time per size (each scenario builds its own)
-                for tag, sec in getattr(sv, "build_s", {}).items():
-                    builds.setdefault(n, {})[f"{sc.name}/{tag}"] = sec
             steps = int(np.ceil(sc.goal.time_limit / sizes.dt))
             task = bar.add_task(f"paired {sc.name}", total=steps)
             recs, metrics = paired_run(sc, solvers, form, progress=lambda: bar.advance(task))
             bar.update(task, completed=steps)
+            # NLP construction time per size (each scenario builds its own, on first use during
+            # the run: read after it)
+            for n, sv in solvers.items():
+                for tag, sec in getattr(sv, "build_s", {}).items():
+                    builds.setdefault(n, {})[f"{sc.name}/{tag}"] = sec
+                for tag, info in getattr(sv, "jit_s", {}).items():  # compiled baselines
+                    jits.setdefault(n, {})[f"{sc.name}/{tag}"] = {
+                        k: round(v, 3) if isinstance(v, float) else v for k, v in info.items()}
             records += recs
             closed[(sc.name, DRIVER)] = metrics
             if closed_loop:  # the best-configured baselines only
@@ -383,6 +403,8 @@ def run_bench(scenarios, solver_names, horizons=(40,), out: Path = Path("bench-o
     summary = summarize(records, names)
     prov["baseline_builds_s"] = {n: {tag: round(sec, 2) for tag, sec in times.items()}
                                  for n, times in builds.items()}
+    if jits:  # per size: the library file, compiled or cached, generate / compile / load seconds
+        prov["baseline_jit"] = jits
     doc = {"provenance": prov, "summary": summary,
            "closed_loop": [{"scenario": s, "solver": n, **m} for (s, n), m in closed.items()],
            "steps": records}

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 from typing import Callable
 
 from .base import SolveOutcome, Solver, Status
-from .casadi_nlp import _FULL as BASELINE_CLASSES
 from .casadi_nlp import BASELINES
+from .casadi_nlp import description as _baseline_description
 from .panoc import PanocSettings, PanocSolver
 
 __all__ = ["REGISTRY", "SOLVER_NAMES", "PanocSettings", "SolveOutcome", "Solver", "SolverInfo",
@@ -38,12 +38,6 @@ def _baseline(name: str) -> Callable[..., Solver]:
     from .casadi_nlp import make
 
     return lambda sizes, realtime: make(name, sizes)
-
-
-def _baseline_description(name: str) -> str:
-    full = name.endswith("-full")
-    what = BASELINE_CLASSES[name.removesuffix("-full")].description
-    return what + (", every slot of the full layout" if full else ", sized to the slots switched on")
 
 
 REGISTRY: dict[str, SolverInfo] = {

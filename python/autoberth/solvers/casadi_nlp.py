@@ -50,15 +50,37 @@ ipopt-ss ~16-20 s (its expanded dense Hessian is 12.6 M SX instructions).
 
 Most of the time is function evaluation in CasADi's SX virtual machine (ipopt-ms: ~2.8 ms per
 Hessian, ~0.8 ms per gradient; every slot is evaluated, switched on or not, because p is
-symbolic). Warm-start pushes of 1e-6, 1e-8 or 1e-9 measured the same; 1e-8 is kept. ``jit`` was
-tried on the unexpanded MX graph (gcc -O2): it made the evaluations only ~3x faster and took
-~170 s to compile (under load), so it is off; with ``expand=True`` the C would be the 0.67 M
-(multiple shooting) or 12.6 M (single shooting) instruction Hessians, far over the 30 s budget.
+symbolic). Warm-start pushes of 1e-6, 1e-8 or 1e-9 measured the same; 1e-8 is kept.
+
+Compiled (``ipopt-ms-jit``, ``fatrop-jit``; ``jit=True``): the sized NLP is handed to the solver
+unexpanded (MX: each ``ocp`` piece and its derivatives once, called N times), every function
+the solver creates from it (f, g, grad f, jac g, the Lagrangian Hessian, the final multiplier
+gradient) is written to one C file by ``generate_dependencies``, compiled with ``gcc -O2 -fPIC
+-shared`` and loaded (``nlpsol(name, plugin, "x.so")``). The library is cached in build/jit
+(``AUTOBERTH_JIT_DIR``) under the sha256 of the C, the compiler and the flags: the same
+formulation and size always give the same file, compiled once per machine. casadi's own
+``jit`` option has no disk cache (it recompiles in every process). Measured (``autoberth bench
+scenarios/small.toml scenarios/krossholmen.toml``, 1,376 paired steps, 2 shared cores): one size
+is 1.5-2.2 MB of C and ~20-35 s of gcc for one solver; the run meets 6 sizes, so the first run
+compiles 12 libraries (~5.7 min: 7m47s against 2m03s for the same run from the cache); from the
+cache a size builds in 0.2-0.5 s (probe nlpsol, C generation and hash, dlopen), against
+0.6-2.7 s for the SX-VM baselines. Per evaluation the compiled Hessian is ~3.7x and the gradient
+~4x faster than the SX VM; per step the whole call is 1.9x (IPOPT-MS) and 2.6x (fatrop) faster
+(median of per-step ratios; the rest is MUMPS / fatrop's own linear algebra and Python), with
+the same iterations on every step and the same cost to 2e-14 relative. Compiling the expanded SX
+instead is out of reach: 7 MB of straight-line C for the sized Hessian alone, gcc -O2 needed
+55 s for f and 141 s (2 GB) for its gradient.
 """
 from __future__ import annotations
 
+import hashlib
+import os
+import shlex
+import subprocess
+import tempfile
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import casadi as cs
 import numpy as np
@@ -108,6 +130,73 @@ def _check_options(who: str, *, tol, max_iter, mu_init, push=1e-8, options=None)
         raise ValueError(f"{who}: max_iter must be a positive integer, got {max_iter!r}")
     if options is not None and not isinstance(options, dict):
         raise ValueError(f"{who}: solver options must be a dict, got {type(options).__name__}")
+
+
+#: where compiled NLP libraries are cached (``AUTOBERTH_JIT_DIR`` overrides; ignored by git)
+JIT_DIR = Path(__file__).resolve().parents[3] / "build" / "jit"
+JIT_DIR_ENV = "AUTOBERTH_JIT_DIR"
+JIT_CC_ENV = "AUTOBERTH_JIT_CC"  # the C compiler command (default gcc)
+JIT_FLAGS = ("-O2", "-fPIC", "-shared")
+_JIT_SOURCE = "autoberth_nlp.c"  # fixed: the file name is the C symbols' prefix
+
+
+def jit_dir() -> Path:
+    return Path(os.environ.get(JIT_DIR_ENV) or JIT_DIR)
+
+
+def _jit_compiler() -> list[str]:
+    return shlex.split(os.environ.get(JIT_CC_ENV) or "gcc")
+
+
+def jit_library(plugin: str, nlp: dict, options: dict) -> tuple[Path, dict]:
+    """The NLP's functions, compiled to C and cached on disk: (path of the .so, timings).
+
+    The NLP is handed to ``plugin`` unexpanded (MX: each ``ocp`` piece and its derivatives
+    appear once in the C, called N times; the expanded SX graph would be 7 MB of straight-line
+    C that gcc -O2 needs many minutes for), and every function the solver creates for itself
+    (objective, constraints, their derivatives as it requests them, the final multiplier
+    gradient) is written to one C file by ``generate_dependencies``. Its name is the sha256 of
+    that C, the compiler command and the flags: the same formulation and sizes give the same
+    file, compiled once, and any change to either compiles a new one. A compile goes to a
+    temporary name and is renamed into place, so concurrent builders never see half a file.
+    casadi writes the C into the working directory only, so this changes it for the ~0.2 s of
+    the generation: build compiled baselines from one thread.
+    """
+    t0 = time.perf_counter()
+    probe = cs.nlpsol("autoberth_jit_probe", plugin, nlp,
+                      dict(options, expand=False, print_time=False))
+    cc = _jit_compiler()
+    with tempfile.TemporaryDirectory(prefix="autoberth-jit-") as tmp:
+        src = Path(tmp) / _JIT_SOURCE
+        cwd = os.getcwd()
+        try:  # generate_dependencies writes into the working directory
+            os.chdir(tmp)
+            probe.generate_dependencies(_JIT_SOURCE)
+        finally:
+            os.chdir(cwd)
+        code = src.read_bytes()
+        key = hashlib.sha256(code + b"\0" + " ".join([*cc, *JIT_FLAGS]).encode()).hexdigest()
+        out = jit_dir() / f"{plugin}-{key[:32]}.so"
+        info = {"file": str(out), "cached": out.exists(), "generate_s": time.perf_counter() - t0,
+                "compile_s": 0.0, "c_kib": len(code) / 1024}
+        if not info["cached"]:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            fd, part = tempfile.mkstemp(prefix=out.stem + ".", suffix=".part", dir=out.parent)
+            os.close(fd)
+            t1 = time.perf_counter()
+            try:
+                run = subprocess.run([*cc, *JIT_FLAGS, str(src), "-o", part, "-lm"],
+                                     capture_output=True, text=True)
+                if run.returncode != 0:
+                    raise RuntimeError(f"compiling the {plugin} NLP failed ({' '.join(cc)}, "
+                                       f"set {JIT_CC_ENV} to change the compiler):\n"
+                                       f"{run.stderr[-2000:]}")
+                os.replace(part, out)
+            finally:
+                if os.path.exists(part):
+                    os.unlink(part)
+            info["compile_s"] = time.perf_counter() - t1
+    return out, info
 
 
 class _CasadiBaseline:
@@ -194,15 +283,21 @@ class _WarmIpopt(_CasadiBaseline):
     stage_g = 0  # constraints per stage, for shifting lam_g
 
     def _make_ipopt(self, nlp: dict, *, tol: float, max_iter: int, mu_init: float, push: float,
-                    dual_warm_start: bool, shift_duals: bool, ipopt: dict | None) -> None:
+                    dual_warm_start: bool, shift_duals: bool, ipopt: dict | None,
+                    jit: bool = False) -> None:
         _check_options(self.name, tol=tol, max_iter=max_iter, mu_init=mu_init, push=push,
                        options=ipopt)
         base = {"print_level": 0, "sb": "yes", "tol": tol, "max_iter": max_iter,
                 "mu_strategy": "adaptive", "hessian_approximation": "exact"}
         base.update(ipopt or {})
         common = {"expand": True, "print_time": False}
+        source = nlp
+        if jit:  # the same NLP's functions, compiled (see jit_library)
+            lib, self.jit_info = jit_library("ipopt", nlp, {"ipopt": base})
+            source, common = str(lib), {"print_time": False}
+            t0 = time.perf_counter()
         tag = self.name.replace("-", "_")
-        self._cold = cs.nlpsol(f"{tag}_cold", "ipopt", nlp, dict(common, ipopt=base))
+        self._cold = cs.nlpsol(f"{tag}_cold", "ipopt", source, dict(common, ipopt=base))
         self._warm = None
         if dual_warm_start:
             warm = dict(base, warm_start_init_point="yes", mu_init=mu_init,
@@ -216,7 +311,10 @@ class _WarmIpopt(_CasadiBaseline):
                       "hess_lag": self._cold.get_function("nlp_hess_l")}
             if nlp.get("g") is not None and nlp["g"].numel() > 0:
                 shared["jac_g"] = self._cold.get_function("nlp_jac_g")
-            self._warm = cs.nlpsol(f"{tag}_warm", "ipopt", nlp, dict(common, ipopt=warm, **shared))
+            self._warm = cs.nlpsol(f"{tag}_warm", "ipopt", source,
+                                   dict(common, ipopt=warm, **shared))
+        if jit:
+            self.jit_info["load_s"] = time.perf_counter() - t0
         self.shift_duals = shift_duals
         self.reset()
 
@@ -371,7 +469,11 @@ class _Stagewise:
 
 
 class IpoptMultipleShooting(_WarmIpopt):
-    """IPOPT on the multiple-shooting NLP, warm-started primal (rollout) and dual."""
+    """IPOPT on the multiple-shooting NLP, warm-started primal (rollout) and dual.
+
+    ``jit=True``: the NLP's functions compiled to C and loaded (``jit_library``), the same
+    iterations otherwise.
+    """
 
     name = "ipopt-ms"
     description = "IPOPT, multiple shooting, warm-started primal and dual"
@@ -379,11 +481,12 @@ class IpoptMultipleShooting(_WarmIpopt):
 
     def __init__(self, sizes: Sizes | None = None, *, tol: float = 1e-6, max_iter: int = 500,
                  mu_init: float = 1e-3, push: float = 1e-8, dual_warm_start: bool = True,
-                 shift_duals: bool = True, ipopt: dict | None = None):
+                 shift_duals: bool = True, ipopt: dict | None = None, jit: bool = False):
         super().__init__(sizes)
         self.tx = _Stagewise(self.form)
         self._make_ipopt(self.tx.nlp(), tol=tol, max_iter=max_iter, mu_init=mu_init, push=push,
-                         dual_warm_start=dual_warm_start, shift_duals=shift_duals, ipopt=ipopt)
+                         dual_warm_start=dual_warm_start, shift_duals=shift_duals, ipopt=ipopt,
+                         jit=jit)
 
     def solve(self, p: np.ndarray, nu_warm: np.ndarray) -> SolveOutcome:
         p, nu_warm = self._check(p, nu_warm)
@@ -401,21 +504,29 @@ class FatropMultipleShooting(_CasadiBaseline):
     warm_start_init_point option. ``mu_init`` 1e-2 (fatrop's default is 1e-1) saves one
     iteration of the warm-started solves (7 -> 6); smaller values measured the same, and
     bound_push / bound_frac down to 1e-8 changed nothing. ``tolerance`` 1e-6 as for IPOPT.
+    ``jit=True``: the NLP's functions compiled to C and loaded (``jit_library``).
     """
 
     name = "fatrop"
     description = "fatrop, multiple shooting, structure detected"
 
     def __init__(self, sizes: Sizes | None = None, *, tol: float = 1e-6, max_iter: int = 500,
-                 mu_init: float = 1e-2, fatrop: dict | None = None):
+                 mu_init: float = 1e-2, fatrop: dict | None = None, jit: bool = False):
         super().__init__(sizes)
         _check_options(self.name, tol=tol, max_iter=max_iter, mu_init=mu_init, options=fatrop)
         self.tx = _Stagewise(self.form)
         opts = {"print_level": 0, "tolerance": tol, "max_iter": max_iter, "mu_init": mu_init}
         opts.update(fatrop or {})
-        self._solver = cs.nlpsol("fatrop_ms", "fatrop", self.tx.nlp(), {
-            "expand": True, "print_time": False, "structure_detection": "auto",
-            "equality": [True] * self.tx.n_g, "fatrop": opts})
+        options = {"structure_detection": "auto", "equality": [True] * self.tx.n_g, "fatrop": opts}
+        if jit:  # the same NLP's functions, compiled (see jit_library)
+            lib, self.jit_info = jit_library("fatrop", self.tx.nlp(), options)
+            t0 = time.perf_counter()
+            self._solver = cs.nlpsol("fatrop_ms", "fatrop", str(lib),
+                                     dict(options, print_time=False))
+            self.jit_info["load_s"] = time.perf_counter() - t0
+        else:
+            self._solver = cs.nlpsol("fatrop_ms", "fatrop", self.tx.nlp(),
+                                     dict(options, expand=True, print_time=False))
 
     def solve(self, p: np.ndarray, nu_warm: np.ndarray) -> SolveOutcome:
         p, nu_warm = self._check(p, nu_warm)
@@ -469,6 +580,7 @@ class SlotSized:
         self._solvers: dict[Sizes, _CasadiBaseline] = {}
         self._last: _CasadiBaseline | None = None
         self.build_s: dict[str, float] = {}  # construction time per size tag
+        self.jit_s: dict[str, dict] = {}  # per size tag, for a compiled baseline: its jit_info
 
     def compact(self, p: np.ndarray) -> tuple[Sizes, np.ndarray]:
         """The sizes of the live rows and p repacked into their layout."""
@@ -495,6 +607,8 @@ class SlotSized:
             t0 = time.perf_counter()
             solver = self._solvers[sizes] = self.cls(sizes, **self.options)
             self.build_s[sizes.tag()] = time.perf_counter() - t0
+            if getattr(solver, "jit_info", None):
+                self.jit_s[sizes.tag()] = dict(solver.jit_info)
         return solver
 
     def solve(self, p: np.ndarray, nu_warm: np.ndarray) -> SolveOutcome:
@@ -518,12 +632,26 @@ class SlotSized:
 
 
 _FULL = {cls.name: cls for cls in (IpoptSingleShooting, IpoptMultipleShooting, FatropMultipleShooting)}
-#: name -> factory(sizes, **options): each baseline at its best (sized to the live slots), and
-#: the same on the full layout ("-full"), for the comparison with and without dead slots
+#: the baselines that also come compiled ("-jit"): sized, their functions compiled to C
+_JIT = {"ipopt-ms-jit": IpoptMultipleShooting, "fatrop-jit": FatropMultipleShooting}
+#: name -> factory(sizes, **options): each baseline at its best (sized to the live slots), the
+#: same on the full layout ("-full"), for the comparison with and without dead slots, and the
+#: sized multiple-shooting ones with their functions compiled ("-jit")
 BASELINES = {
     **{name: (lambda sizes=None, _c=cls, **o: SlotSized(_c, sizes, **o)) for name, cls in _FULL.items()},
     **{f"{name}-full": cls for name, cls in _FULL.items()},
+    **{name: (lambda sizes=None, _c=cls, **o: SlotSized(_c, sizes, jit=True, **o))
+       for name, cls in _JIT.items()},
 }
+
+
+def description(name: str) -> str:
+    """What the baseline ``name`` (a key of ``BASELINES``) is, in one line."""
+    if name in _JIT:
+        return _JIT[name].description + ", sized to the slots switched on, functions compiled to C"
+    full = name.endswith("-full")
+    what = _FULL[name.removesuffix("-full")].description
+    return what + (", every slot of the full layout" if full else ", sized to the slots switched on")
 
 
 def make(name: str, sizes: Sizes | None = None, **options):
