@@ -194,8 +194,7 @@ def _short(scenario, time_limit):
 
 
 def _kinematic(scenario, faults=None):
-    """The CAN plant driving the kinematic plant: the dynamic plant does not dock ``small`` yet,
-    with or without the bus (see test_plant_can_is_the_dynamic_plant_behind_a_bus)."""
+    """The CAN plant driving the kinematic plant (its runs follow the commands exactly)."""
     return CanPlant.for_scenario(0.25, scenario, underlying="kinematic", faults=faults)
 
 
@@ -231,10 +230,26 @@ def test_plant_can_is_the_dynamic_plant_behind_a_bus():
     assert np.max(np.abs(bus.eta[:, 2] - direct.eta[:, 2])) < 0.005
 
 
-@pytest.mark.xfail(reason="the dynamic plant does not dock small yet, without the bus either", strict=False)
-def test_plant_can_with_its_default_dynamic_plant_docks_small():
-    run = autoberth.dock(autoberth.load_scenario(SMALL), plant="can")
-    assert run.docked, run.reason
+def test_plant_can_with_its_default_dynamic_plant_docks_small_through_loss_and_delay():
+    run = autoberth.dock(autoberth.load_scenario(SMALL), plant="can", bus=BusFaults(drop=0.05, delay=0.05))
+    m = run.metrics()
+    assert run.docked and not m["collision"], run.reason
+    assert m["final_position_error_m"] <= 0.15 and m["final_heading_error_deg"] <= 1.5
+    bus = m["bus"]
+    assert bus["underlying_plant"] == "dynamic" and bus["dropped_total"] > 0 and bus["watchdog_stops"] == 0
+    assert bus["stop"] is None and m["velocity_mismatch"]["steps"] > 0  # the rig's periods, counted
+
+
+def test_a_silent_bus_stops_the_dynamic_boat_within_the_limit_of_the_true_boat():
+    sc = _short(autoberth.load_scenario(SMALL), 40.0)
+    cfg = MpcConfig.for_plant("can")
+    run = autoberth.dock(sc, plant="can", bus=BusFaults(silent_after=15.0, drop=0.05, delay=0.05))
+    assert run.reason == "bus silent"
+    stop = run.metrics()["bus"]["stop"]
+    assert stop["limit"] == pytest.approx(cfg.stop_decel)  # derived from the boat (MpcConfig.for_plant)
+    assert stop["ramp"] == pytest.approx([0.5 * a for a in cfg.stop_decel])
+    assert stop["within_limit_commanded"] and stop["within_limit_true"], stop
+    assert stop["true_speed_at_end_mps"] < 0.1
 
 
 def test_a_silent_bus_ends_in_a_controlled_stop_within_the_deceleration_limit():

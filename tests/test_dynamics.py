@@ -11,7 +11,8 @@ import pytest
 import autoberth
 from autoberth import cli
 from autoberth.dynamics import Allocation, Boat
-from autoberth.mpc import DEFAULT_WEIGHTS, MpcConfig
+from autoberth.mpc import DEFAULT_WEIGHTS, PLANT_ACCEL_SHARE, MpcConfig
+import autoberth.api
 from autoberth.plants import PLANTS, DynamicPlant, Setpoint, check_environment, make_plant
 from autoberth.plant_report import capability
 from autoberth.scenario import Environment, Sensors
@@ -268,26 +269,76 @@ def test_autoberth_vessel_prints_the_capability_table(capsys):
 
 # -- closed loop -------------------------------------------------------------------------------
 
-SMOOTH_YAW = MpcConfig(weights={**DEFAULT_WEIGHTS, "acc_r": 2000.0})
+def test_the_mpc_settings_for_the_plant_are_derived_from_the_vessel_model():
+    base = MpcConfig()
+    assert MpcConfig.for_plant("kinematic") == base  # the kinematic plant: bit-identical runs
+    assert MpcConfig.for_plant("can", base=base) != base  # the CAN plant drives the dynamic one
+    cfg = MpcConfig.for_plant("dynamic", VESSEL)
+    cap, share = capability(VESSEL), PLANT_ACCEL_SHARE
+    plant = (share * cap.accel_ahead, share * cap.accel_sideways, share * cap.accel_yaw)
+    assert cfg.stop_decel == pytest.approx(tuple(min(b, p) for b, p in zip(base.stop_decel, plant)))
+    assert cfg.stop_decel[2] == pytest.approx(share * cap.accel_yaw) and cfg.stop_decel[2] < 0.05
+    w = cfg.full_weights()
+    assert w["acc_r"] == pytest.approx(DEFAULT_WEIGHTS["acc_r"] * (0.15 / cfg.stop_decel[2]) ** 2)
+    assert w["acc_v"] == pytest.approx(DEFAULT_WEIGHTS["acc_v"] * (0.25 / cfg.stop_decel[1]) ** 2)
+    assert w["sway_acc"] / DEFAULT_WEIGHTS["sway_acc"] == pytest.approx(w["acc_v"] / DEFAULT_WEIGHTS["acc_v"])
+    assert w["acc_u"] == DEFAULT_WEIGHTS["acc_u"]  # surge deceleration is not the limit
+    horizon = base.sizes.horizon * base.sizes.dt
+    assert cfg.yaw_rate_max == pytest.approx(min(cfg.stop_decel[2] * horizon / 2, 0.9 * cap.yaw_rate_at_cruise))
+    assert cfg.sway_max == pytest.approx(min(cfg.stop_decel[1] * horizon / 2, 0.9 * cap.top_sideways))
+    # the MPC's Vessel is the scenario's, narrowed; the kinematic settings leave it as it is
+    sc = autoberth.load_scenario(ROOT / "scenarios" / "small.toml")
+    mv = cfg.vessel_for(sc.vessel)
+    assert mv.yaw_rate == pytest.approx(cfg.yaw_rate_max) and mv.yaw_rate < sc.vessel.yaw_rate
+    assert (mv.length, mv.beam, mv.surge) == (sc.vessel.length, sc.vessel.beam, sc.vessel.surge)
+    assert base.vessel_for(sc.vessel) is sc.vessel
+    # a boat that turns more slowly gets a gentler MPC: the numbers follow the vessel file
+    heavy = dc.replace(VESSEL, hull=dc.replace(VESSEL.hull, yaw_inertia=2 * VESSEL.hull.yaw_inertia))
+    slow = MpcConfig.for_plant("dynamic", heavy)
+    assert slow.stop_decel[2] == pytest.approx(share * capability(heavy).accel_yaw)
+    assert slow.stop_decel[2] < cfg.stop_decel[2]
+    assert slow.full_weights()["acc_r"] > w["acc_r"] and slow.yaw_rate_max < cfg.yaw_rate_max
+
+
+def test_dock_uses_the_settings_for_its_plant(monkeypatch):
+    seen = []
+    real = autoberth.api.Controller
+
+    def spy(scenario, solver, config):
+        seen.append((scenario.vessel, config))
+        return real(scenario, solver, config)
+
+    monkeypatch.setattr(autoberth.api, "Controller", spy)
+    sc = autoberth.load_scenario(ROOT / "scenarios" / "small.toml")
+    sc = dc.replace(sc, goal=dc.replace(sc.goal, time_limit=1.0))
+    autoberth.simulate(sc)
+    autoberth.simulate(sc, plant="dynamic")
+    assert seen[0][1] == MpcConfig() and seen[1][1] == MpcConfig.for_plant("dynamic")
+    assert seen[1][1].plant == "dynamic"
 
 
 def test_a_closed_loop_on_the_dynamic_plant_docks_and_reports(tmp_path):
     sc = autoberth.load_scenario(ROOT / "scenarios" / "small.toml")
-    run = autoberth.dock(sc, plant="dynamic", config=SMOOTH_YAW)
+    run = autoberth.dock(sc, plant="dynamic")  # MpcConfig.for_plant("dynamic"): no tuning by hand
     m = run.metrics()
     assert run.docked and not m["collision"], m["reason"]
-    assert m["plant"] == "dynamic" and m["final_position_error_m"] <= 0.25
+    assert m["plant"] == "dynamic" and m["final_position_error_m"] <= 0.15
+    assert m["final_heading_error_deg"] <= 1.5 and m["min_clearance_m"] > 0.5
     r = run.result
     assert r.nu_actual.shape == r.eta.shape and r.plant_stats["rig"]["ticks"] > 0
     assert set(m) >= {"environment", "rig", "velocity_mismatch"}
+    mismatch = m["velocity_mismatch"]
+    assert mismatch["steps"] == len(r.t) - 1 and mismatch["rms"][2] < 0.02  # yaw rate: what it can do
     json.dumps(m, allow_nan=False)
     run.save(tmp_path)
     assert (tmp_path / "run.png").stat().st_size > 0
 
 
-@pytest.mark.xfail(reason="the MPC's default yaw-rate changes are beyond the boat's yaw acceleration "
-                          "(0.065 rad/s^2): needs acc_r ~2000 or yaw_rate <= 0.12 rad/s "
-                          "(docs/vessel-model.md, Capability)")
-def test_the_default_mpc_docks_small_on_the_dynamic_plant():
-    run = autoberth.dock(autoberth.load_scenario(ROOT / "scenarios" / "small.toml"), plant="dynamic")
-    assert run.docked
+def test_the_kinematic_settings_are_beyond_the_boat():
+    """What MpcConfig.for_plant fixes: with the kinematic plant's settings the yaw-rate command
+    changes faster than the boat can follow (docs/vessel-model.md, "Closed loop")."""
+    sc = autoberth.load_scenario(ROOT / "scenarios" / "small.toml")
+    sc = dc.replace(sc, goal=dc.replace(sc.goal, time_limit=60.0))
+    raw = autoberth.simulate(sc, plant="dynamic", config=MpcConfig()).plant_stats["velocity_mismatch"]
+    fit = autoberth.simulate(sc, plant="dynamic").plant_stats["velocity_mismatch"]
+    assert fit["rms"][2] < 0.5 * raw["rms"][2]

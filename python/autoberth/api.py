@@ -39,17 +39,19 @@ def plan(scenario: Scenario | str | Path) -> np.ndarray:
 
     Returns
     -------
-    (M, 2) array of x, y (m): the visibility-graph path over the padded harbor.
+    (M, 2) array of x, y (m): the route a docking starts with: the visibility-graph path over the
+    padded harbor to the approach's staging point, then the berth (``autoberth.approach``).
 
     Raises
     ------
     autoberth.PlanningError
-        No path (one line naming start, goal and why).
+        No path, or no approach of the kind ``goal.approach`` asks for (one line naming start,
+        berth and why).
     """
-    from . import planner
+    from .mpc import plan_route
 
     sc = _scenario(scenario)
-    return planner.plan_path(planner.padded_map(sc.harbor, sc.vessel), sc.start[:2], sc.goal.pose[:2])
+    return plan_route(sc, sc.harbor, sc.start).path
 
 
 def simulate(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
@@ -63,12 +65,15 @@ def simulate(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
     ``solver`` and ``plant`` are names (``SOLVER_NAMES``, ``PLANTS``) or objects; ``realtime``
     gives PANOC its wall-clock cap (off by default: a run then depends only on its inputs).
     ``vessel`` (a vessel file or ``VesselModel``) is the boat of a plant built by name that
-    models one (``"dynamic"``; default ``vessels/cranchi-e41.toml``). ``bus`` (faults) and
+    models one (``"dynamic"``; default ``vessels/cranchi-e41.toml``). ``config`` None:
+    ``MpcConfig.for_plant(plant, vessel)``, the default settings for the kinematic plant and
+    settings derived from the vessel model's capability for ``"dynamic"`` and ``"can"``. ``bus`` (faults) and
     ``geodesy`` (``"wgs84"`` or ``"equirectangular"``) are the settings of ``plant="can"``.
     """
     sc = _scenario(scenario)
     check_environment(sc, plant)
-    config = config or MpcConfig()
+    if config is None:  # the MPC's velocity and acceleration settings for the boat it drives
+        config = MpcConfig.for_plant(plant, vessel)
     if isinstance(solver, str):
         solver = make_solver(solver, config.sizes, realtime=realtime)
     if plant == "can":  # the boat behind a CAN bus (docs/can.md), with the bus settings
@@ -96,7 +101,10 @@ def dock(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
     solver : a name from ``SOLVER_NAMES`` (default ``"panoc"``) or a solver object.
     plant : a name from ``autoberth.plants.PLANTS`` (default ``"kinematic"``; ``"dynamic"``: the
         boat in the scenario's wind and current behind the EVC rig) or a plant.
-    config : controller settings (``MpcConfig``); default sizes and weights when None.
+    config : controller settings (``MpcConfig``); when None, ``MpcConfig.for_plant(plant,
+        vessel)``: the defaults on the kinematic plant, and on ``"dynamic"`` / ``"can"`` the
+        acceleration weights, stop deceleration and sway / yaw-rate bounds derived from the
+        vessel model's capability.
     realtime : give PANOC its wall-clock cap (``PanocSettings.REALTIME_CAP_MS``).
     record_predictions : keep each step's predicted horizon (for ``Run.save(animate=True)``).
     progress : called as ``progress(t, time_limit)`` after every step.

@@ -34,6 +34,11 @@ __all__ = ["BusOpenError", "CanPlant", "UNDERLYING", "open_bus", "run_rig"]
 
 #: underlying plants the rig can drive ("auto": the dynamic plant if there is one)
 UNDERLYING = ("auto", "dynamic", "kinematic")
+#: the share of the deceleration limit a watchdog stop ramps the dynamic plant's commands at:
+#: krossholmen, silent at 60 s from 0.96 m/s: ramping at the limit (0.4 m/s^2) the true boat
+#: decelerated at up to 0.57 m/s^2 (the drives shift through neutral, 0.8 s without thrust, then
+#: the rig catches up); at half of it, at most 0.29 m/s^2, and it was at rest when the stop ended
+DYNAMIC_RAMP_SHARE = 0.5
 _US = 1_000_000
 _channels = itertools.count()
 
@@ -65,7 +70,12 @@ class CanPlant:
     underlying : ``"auto"``, ``"dynamic"`` or ``"kinematic"``: the plant the rig drives.
     vessel : the vessel file (or ``VesselModel``) of a dynamic underlying plant.
     rounding : the reading of eq. 3.34 for the setpoints (``"half-away"`` or ``"literal"``).
-    stop_decel : m/s^2, m/s^2, rad/s^2 of the watchdog's controlled stop (MpcConfig.stop_decel).
+    stop_decel : m/s^2, m/s^2, rad/s^2: the deceleration limit of the watchdog's controlled stop
+        (MpcConfig.stop_decel; ``MpcConfig.for_plant`` derives it from the boat).
+    ramp_share : the share of ``stop_decel`` the stop's commands ramp at (None: 1 on the kinematic
+        plant, which follows them exactly; ``DYNAMIC_RAMP_SHARE`` on the dynamic plant, whose
+        drives lag the ramp, shift through neutral and then catch up harder, so that the true
+        boat, not only the command, stays within ``stop_decel``; docs/can.md, "Measured").
     watchdog_periods : the state may be this many control periods old before the watchdog stops
         the boat (3: 0.75 s at dt = 0.25 s).
     tick : s, the rig's step with the kinematic plant (its state frames go out on this grid);
@@ -79,7 +89,7 @@ class CanPlant:
     def __init__(self, dt: float, *, scenario=None, faults: BusFaults | None = None,
                  geodesy: str = "wgs84", underlying: str = "auto", vessel=None,
                  rounding: str = "half-away", stop_decel=(0.4, 0.25, 0.15), watchdog_periods: int = 3,
-                 tick: float = 0.05, wall_timeout: float = 60.0):
+                 tick: float = 0.05, wall_timeout: float = 60.0, ramp_share: float | None = None):
         self.dt = float(dt)
         self.scenario = scenario
         self.faults = faults if faults is not None else BusFaults()
@@ -93,6 +103,12 @@ class CanPlant:
         self.rounding = rounding
         Codec(rounding)  # fail now on a bad rule
         self.stop_decel = tuple(float(a) for a in stop_decel)
+        if ramp_share is None:
+            ramp_share = 1.0 if self.underlying == "kinematic" else DYNAMIC_RAMP_SHARE
+        if not 0.0 < float(ramp_share) <= 1.0:
+            raise ValueError(f"ramp_share must be in (0, 1], got {ramp_share!r}")
+        self.ramp_share = float(ramp_share)
+        self.ramp_decel = tuple(self.ramp_share * a for a in self.stop_decel)  # what the stop commands
         self.dt_us = int(round(self.dt * _US))
         self.tick_us = int(round(float(tick) * _US))
         if self.tick_us <= 0 or self.dt_us % self.tick_us:
@@ -123,7 +139,7 @@ class CanPlant:
         self.rig = Rig(self._make_underlying(), self.frame, rig_codec, rig_bus,
                        link=Link(f, np.random.default_rng([seed, 2]), f.silent == "all", rig_codec),
                        garbage_rng=np.random.default_rng([seed, 4]), garbage=f.garbage,
-                       period_us=self.dt_us, stop_decel=self.stop_decel,
+                       period_us=self.dt_us, stop_decel=self.ramp_decel,
                        watchdog_us=self.watchdog_us + self.dt_us)  # one lost period more: see docs/can.md
         self.rig.reset(eta)
         self.k, self.t_us = 0, 0
@@ -152,9 +168,9 @@ class CanPlant:
         if self._thread is None:
             raise RuntimeError("CanPlant.step before reset")
         if self.watchdog:  # the controlled stop, from the last command, on the bus grid
-            nu = ramp_to_zero(self.nu_sent, self.stop_decel, self.dt)
+            nu = ramp_to_zero(self.nu_sent, self.ramp_decel, self.dt)
             setpoint = Setpoint(eta0=self.dead_reckoned, nu0=nu, eta1=_advance(self.dead_reckoned, nu, self.dt),
-                                nu1=ramp_to_zero(nu, self.stop_decel, self.dt))
+                                nu1=ramp_to_zero(nu, self.ramp_decel, self.dt))
         elif setpoint is None:
             est = self._measurement().eta
             setpoint = Setpoint(eta0=est, nu0=nu, eta1=_advance(est, nu, self.dt), nu1=nu)
@@ -334,11 +350,43 @@ class CanPlant:
             "rig_watchdog_stops": int(rig.watchdog_stops),
             "max_state_age_s": self.max_state_age_us / _US,
             "true_final": {"eta": [float(x) for x in rig.true_eta], "nu": [float(x) for x in rig.true_nu]},
+            "stop": self.stop_report(),
             "stop_reason": self.stop_reason,
             "events": list(self.events),
             "underlying": (rig.driver.plant.stats() if callable(getattr(rig.driver.plant, "stats", None))
                            else {}),
         }
+
+    def stop_report(self) -> dict | None:
+        """The first watchdog stop (controller's or rig's), commanded against true: the limit
+        (``stop_decel``), the ramp the commands follow, the largest commanded and true change
+        per axis over each control period from the watchdog on (m/s^2, m/s^2, rad/s^2), and
+        the true speed and yaw rate at the end. None when no stop happened."""
+        starts = [e["t"] for e in self.events if e["event"] == "bus_watchdog"]
+        if self.rig.first_stop_s is not None:
+            starts.append(self.rig.first_stop_s)
+        starts = sorted(starts)
+        if not starts or len(self.rig.log) < 2:
+            return None
+        t0, dt = float(starts[0]), self.dt
+        log = self.rig.log
+        times = np.array([row[0] for row in log])
+        grid = np.arange(t0, times[-1] + 1e-9, dt)
+        if len(grid) < 2:
+            return None
+        idx = [int(np.argmin(np.abs(times - t))) for t in grid]
+        true_nu = np.array([log[i][3] for i in idx], float)
+        cmd = self.command_log
+        cmd = cmd[cmd[:, 0] >= t0 - dt - 1e-9][:, 1:]
+        commanded = np.abs(np.diff(cmd, axis=0)).max(axis=0) / dt if len(cmd) > 1 else np.zeros(3)
+        true = np.abs(np.diff(true_nu, axis=0)).max(axis=0) / dt
+        end = np.asarray(log[-1][3], float)
+        return {"t_s": t0, "limit": list(self.stop_decel), "ramp": list(self.ramp_decel),
+                "commanded_max": [float(x) for x in commanded], "true_max": [float(x) for x in true],
+                "within_limit_commanded": bool(np.all(commanded <= np.array(self.stop_decel) * 1.01 + 0.005)),
+                "within_limit_true": bool(np.all(true <= np.array(self.stop_decel) + 1e-9)),
+                "true_speed_at_end_mps": float(np.hypot(end[0], end[1])),
+                "true_yaw_rate_at_end_radps": float(end[2])}
 
     def close(self) -> None:
         """Stop the rig thread and shut both buses down (reset does it again itself)."""

@@ -216,6 +216,7 @@ class Rig:
         self.stop_decel, self.watchdog_us = tuple(stop_decel), int(watchdog_us)
         self.sent, self.received, self.garbage_sent, self.garbage_received = Counter(), Counter(), 0, 0
         self.watchdog_stops = 0
+        self.first_stop_s: float | None = None  # when the rig's own watchdog first stopped the boat
         self.error: BaseException | None = None
         self.log: list[tuple] = []  # (t, true eta, command, true nu) per tick
 
@@ -271,6 +272,8 @@ class Rig:
         if not self.stopping:  # setpoints stopped coming
             self.stopping, self._stop_next_us = True, self.t_us
             self.watchdog_stops += 1
+            if self.first_stop_s is None:
+                self.first_stop_s = self.t_us / _US
         if self.t_us >= self._stop_next_us:  # one step of the stop per control period
             self._stop_next_us += self.period_us
             nu = ramp_to_zero(self.nu_cmd, self.stop_decel, self.period_us / _US)

@@ -149,7 +149,17 @@ def cmd_vessel(args) -> int:
         raise CliError(str(exc)) from None
     print(f"{vessel.name} ({vessel.source}): the dynamic plant, measured open loop on its model")
     print()
-    print("\n".join(capability_table(capability(vessel))))
+    from .mpc import MpcConfig
+
+    print("\n".join(capability_table(capability(vessel), MpcConfig().stop_decel)))
+
+    cfg = MpcConfig.for_plant("dynamic", vessel)
+    w = cfg.full_weights()
+    print()
+    print(f"the MPC's settings for this plant (MpcConfig.for_plant): stop_decel "
+          f"{', '.join(f'{a:.3g}' for a in cfg.stop_decel)}; acc_u, acc_v, acc_r {w['acc_u']:.3g}, "
+          f"{w['acc_v']:.3g}, {w['acc_r']:.3g}; sway_acc {w['sway_acc']:.3g}; |v| <= {cfg.sway_max:.3g} m/s, "
+          f"|r| <= {cfg.yaw_rate_max:.3g} rad/s")
     return 0
 
 

@@ -20,7 +20,7 @@ from . import geometry, planner
 from .ocp import NU, WEIGHT_NAMES, Formulation, Sizes
 from .approach import plan_approach, route_maps
 from .problem import MpcMap, ProblemSpec, build_map, build_parameters, capped_bounds
-from .scenario import Harbor, Scenario, Traffic
+from .scenario import Harbor, Scenario, Traffic, Vessel
 from .solvers.base import SolveOutcome, Solver, Status
 from .supervisor import Mode, ReplanRequest, Route, Supervisor, Targets
 from .world import Snapshot
@@ -79,6 +79,12 @@ class MpcConfig:
     approach_decel: float = 0.05  # m/s^2: the velocity reference brakes to a stop at this rate
     point_weight: float = 2.0  # Q_CTE per m^2 when the path window is one point (Targets.point)
     leg_psi_weight: float = 20.0  # Q_psi,k on an approach leg and in the turn at the staging point
+    # The MPC's own bounds on |v| and |r| on top of the scenario's Vessel (a derived Vessel:
+    # the narrower of the two). inf: the Vessel's (the kinematic plant). MpcConfig.for_plant
+    # sets them from what the plant's boat can reach and stop again within one horizon.
+    sway_max: float = math.inf
+    yaw_rate_max: float = math.inf
+    plant: str = "kinematic"  # the plant these settings were derived for (MpcConfig.for_plant)
 
     def __post_init__(self) -> None:
         for name in ("transit_psi_weight", "final_approach", "docked_speed", "docked_yaw_rate",
@@ -93,6 +99,10 @@ class MpcConfig:
             value = getattr(self, name)
             if len(value) != n or not all(math.isfinite(a) and a > 0 for a in value):
                 raise ValueError(f"MpcConfig.{name} must be {n} finite numbers > 0, got {value!r}")
+        for name in ("sway_max", "yaw_rate_max"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0 and not math.isnan(value)):
+                raise ValueError(f"MpcConfig.{name} must be a number > 0 (inf: the Vessel's), got {value!r}")
         if len(self.stop_decel) != 3 or not all(math.isfinite(a) and a > 0 for a in self.stop_decel):
             raise ValueError(f"MpcConfig.stop_decel must be 3 finite numbers > 0, got {self.stop_decel!r}")
         unknown = set(self.weights) - set(WEIGHT_NAMES)
@@ -105,6 +115,83 @@ class MpcConfig:
     def full_weights(self) -> dict[str, float]:
         """Every weight: the defaults with ``weights`` on top."""
         return {**DEFAULT_WEIGHTS, **self.weights}
+
+    def vessel_for(self, vessel: Vessel) -> Vessel:
+        """The MPC's Vessel: ``vessel`` with |v| and |r| narrowed to ``sway_max`` and
+        ``yaw_rate_max`` (the same object when they do not narrow it)."""
+        sway = (max(vessel.sway[0], -self.sway_max), min(vessel.sway[1], self.sway_max))
+        yaw = min(vessel.yaw_rate, self.yaw_rate_max)
+        if sway == tuple(vessel.sway) and yaw == vessel.yaw_rate:
+            return vessel
+        return replace(vessel, sway=sway, yaw_rate=yaw)
+
+    @classmethod
+    def for_plant(cls, plant="kinematic", vessel=None, base: "MpcConfig | None" = None) -> "MpcConfig":
+        """The settings for the MPC driving ``plant`` (a name in ``autoberth.plants.PLANTS``
+        or a plant object), derived from the vessel model's measured capability
+        (:func:`plant_settings`). The kinematic plant (the MPC's own model, or a CAN rig
+        driving it) gets ``base`` unchanged (default ``MpcConfig()``)."""
+        base = base if base is not None else cls()
+        name, vessel = _plant_name_and_vessel(plant, vessel)
+        if name == "kinematic":
+            return base
+        d = plant_settings(vessel, base)
+        return replace(base, weights={**base.weights, **d["weights"]}, stop_decel=d["stop_decel"],
+                       sway_max=d["sway_max"], yaw_rate_max=d["yaw_rate_max"], plant=name)
+
+
+#: the share of the boat's measured acceleration (capability) the MPC plans with; the rest is
+#: the rig's, for wind, gusts, current and the pose correction
+PLANT_ACCEL_SHARE = 0.5
+
+
+def _plant_name_and_vessel(plant, vessel):
+    """(the name of the boat the MPC drives: "kinematic" or "dynamic", its vessel model)."""
+    if isinstance(plant, str):
+        name = plant
+    else:
+        name = getattr(plant, "name", "kinematic")
+        vessel = vessel if vessel is not None else getattr(plant, "vessel", None)
+        if name == "can":
+            name = getattr(plant, "underlying", "dynamic")
+    if name == "can":
+        name = "dynamic"  # the CAN plant's rig drives the dynamic plant by default
+    if name not in ("kinematic", "dynamic"):
+        raise ValueError(f"no MPC settings for plant {name!r}: choose kinematic, dynamic or can")
+    return name, vessel
+
+
+def plant_settings(vessel=None, base: "MpcConfig | None" = None) -> dict:
+    """The MPC's settings for the dynamic plant of ``vessel`` (a VesselModel, a vessel file,
+    None for the default), derived from :func:`autoberth.plant_report.capability`:
+
+    - ``stop_decel``: per axis the smaller of the base's and ``PLANT_ACCEL_SHARE`` of the boat's
+      acceleration (surge deceleration, sway and yaw acceleration from rest);
+    - ``weights`` acc_u, acc_v, acc_r and sway_acc: the base weights times (base limit / plant
+      limit)^2 (never less than the base's), so that a change at the plant's limit costs what a
+      change at the kinematic limit did;
+    - ``sway_max``, ``yaw_rate_max``: the speed the MPC can reach and stop again within one
+      horizon at that acceleration (a T / 2), and within 90 % of what the boat holds (top
+      sideways speed; the steady yaw rate at cruise without sideslip).
+
+    Also returns the ``capability`` it came from and the ``share`` used.
+    """
+    from .plant_report import capability
+
+    base = base if base is not None else MpcConfig()
+    cap = capability(vessel)
+    share = PLANT_ACCEL_SHARE
+    plant_acc = (share * cap.accel_ahead, share * cap.accel_sideways, share * cap.accel_yaw)
+    stop = tuple(min(b, p) for b, p in zip(base.stop_decel, plant_acc))
+    w = base.full_weights()
+    ratio = [max(1.0, b / s) ** 2 for b, s in zip(base.stop_decel, stop)]
+    weights = {"acc_u": w["acc_u"] * ratio[0], "acc_v": w["acc_v"] * ratio[1], "acc_r": w["acc_r"] * ratio[2],
+               "sway_acc": w["sway_acc"] * ratio[1]}
+    horizon = base.sizes.horizon * base.sizes.dt
+    sway_max = min(stop[1] * horizon / 2, 0.9 * cap.top_sideways)
+    yaw_max = min(stop[2] * horizon / 2, 0.9 * cap.yaw_rate_at_cruise, 0.9 * cap.top_yaw_rate)
+    return {"capability": cap, "share": share, "stop_decel": stop, "weights": weights,
+            "sway_max": sway_max, "yaw_rate_max": yaw_max}
 
 
 @dataclass(frozen=True)
@@ -251,8 +338,11 @@ class Controller:
 
     def __init__(self, scenario: Scenario, solver: Solver, config: MpcConfig | None = None,
                  path: np.ndarray | None = None):
-        self.scenario, self.solver = scenario, solver
         self.config = config or MpcConfig()
+        mpc_vessel = self.config.vessel_for(scenario.vessel)
+        if mpc_vessel is not scenario.vessel:  # the MPC's bounds narrowed for its plant
+            scenario = replace(scenario, vessel=mpc_vessel)
+        self.scenario, self.solver = scenario, solver
         self.form = Formulation(self.config.sizes)
         self.layout = self.form.layout
         self.spec = ProblemSpec.of(scenario, self.config)

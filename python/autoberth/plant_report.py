@@ -172,13 +172,13 @@ def _capability(v: VesselModel) -> Capability:
                       accel_yaw=abs(fn) / hull.m33)
 
 
-def capability_table(cap: Capability, vessel=None, stop_decel=None) -> list[str]:
-    """Markdown rows: the plant's capability beside the MPC's kinematic bounds."""
-    from .mpc import MpcConfig
+def capability_table(cap: Capability, stop_decel, vessel=None) -> list[str]:
+    """Markdown rows: the plant's capability beside the MPC's kinematic bounds (``vessel``, the
+    scenario's Vessel, default the 12.5 m boat) and its ``stop_decel`` (``MpcConfig``'s)."""
     from .scenario import Vessel
 
     vb = vessel or Vessel()
-    sd = stop_decel or MpcConfig().stop_decel
+    sd = stop_decel
     mpc_stop = CRUISE ** 2 / (2 * sd[0])
 
     def verdict(ok: bool) -> str:

@@ -148,7 +148,7 @@ class DynamicPlant:
         self.sensors.reset()
         self.sensors.record(0.0, self.boat.eta, self.boat.nu)
         self._setpoint, self._next_tick, self._steps = None, 0.0, 0
-        self._period_sum, self._period_time = [0.0, 0.0, 0.0], 0.0
+        self._period_sum, self._period_time, self._period_cmd = [0.0, 0.0, 0.0], 0.0, None
         self._mismatch_sq, self._mismatch_max, self._mismatch_n = [0.0] * 3, [0.0] * 3, 0
         self._wind_range = [self.boat.wind_now()] * 2
         return self.measure()
@@ -166,20 +166,32 @@ class DynamicPlant:
         self._steps += 1
         self._period_sum, self._period_time = [0.0, 0.0, 0.0], 0.0
         self.advance(self._steps * self.dt)
+        self._period_cmd = nu
+        self._close_period()
+        return self.measure()
+
+    def _close_period(self) -> None:
+        """Count the mismatch of the period that ends now: its command against the boat's mean
+        velocity over it."""
+        cmd, self._period_cmd = self._period_cmd, None
+        if cmd is None or self._period_time <= 0.0:
+            return
         mean = [x / max(self._period_time, 1e-12) for x in self._period_sum]
         for i in range(3):
-            e = abs(mean[i] - float(nu[i]))
+            e = abs(mean[i] - float(cmd[i]))
             self._mismatch_sq[i] += e * e
             self._mismatch_max[i] = max(self._mismatch_max[i], e)
         self._mismatch_n += 1
-        return self.measure()
 
     # -- the bus hook --------------------------------------------------------------------------
     def substep(self, setpoint: Setpoint | None = None) -> None:
         """One rig tick and 1 / ``tick_rate`` s of motion; a new ``setpoint`` object first
         restarts the rig's period (None: keep tracking the last one)."""
         if setpoint is not None and setpoint is not self._setpoint:
+            self._close_period()  # driven from a bus: a period ends where the next setpoint arrives
             self._new_setpoint(setpoint)
+            self._period_cmd = setpoint.nu0
+            self._period_sum, self._period_time = [0.0, 0.0, 0.0], 0.0
         self._tick()
         self._integrate(self._next_tick - self.boat.t)
 
