@@ -105,9 +105,14 @@ def test_controlled_stop_decelerates_within_limits(small):
 
 @pytest.fixture
 def supervisor(small):
-    """A supervisor on the small scenario's planned route (no solver needed)."""
+    """A supervisor on the small scenario's direct route (the visibility-graph path straight to
+    the berth, no approach leg; no solver needed)."""
+    from autoberth import planner
+
     config = MpcConfig()
-    return Supervisor(small, config, Route.from_path(autoberth.plan(small), small))
+    path = planner.plan_path(planner.padded_map(small.harbor, small.vessel), small.start[:2],
+                             small.goal.pose[:2])
+    return Supervisor(small, config, Route.from_path(path, small))
 
 
 def _path_heading(sup):

@@ -286,6 +286,12 @@ CASES: list[Case] = [
     Case("scenario", "sensors.position_nose (typo)", parse(sensors={"position_nose": 0.1}),
          ScenarioError, "bad.toml: sensors.position_nose: unknown key 'position_nose' (did you mean "
          "'position_noise'?)"),
+    Case("planner", "goal.approach = 'stern' where no stern approach fits (the berth backs onto the boundary)",
+         lambda: __import__("autoberth").plan(parse_scenario(doc(goal__pose=[50.95, 52.0, 90.0],
+                                                                 goal__approach="stern"), "bad.toml")),
+         PlanningError, "no stern approach into the berth (50.95, 52, 90°): stern 12.5 m: leg too "
+         "close to the boundary; stern 15.6 m: leg too close to the boundary; stern 18.8 m: leg too "
+         "close to the boundary; ..."),
     Case("scenario", "goal.time_limit = 1e300", parse(goal__time_limit=1e300), ScenarioError,
          "bad.toml: goal.time_limit: must be at most 86400 s, got 1e+300"),
     Case("scenario", "start.pose = [1e300, 15, 0] (message length)",
@@ -498,7 +504,7 @@ CASES: list[Case] = [
     Case("solver", "make_solver('nope')",
          lambda: __import__("autoberth.solvers", fromlist=["x"]).make_solver("nope"), ValueError,
          "unknown solver 'nope'; choose one of panoc, panoc-casadi, ipopt-ss, ipopt-ms, fatrop, "
-         "ipopt-ss-full, ipopt-ms-full, fatrop-full"),
+         "ipopt-ss-full, ipopt-ms-full, fatrop-full, ipopt-ms-jit, fatrop-jit"),
     Case("solver", "ipopt-ms solve: NaN in eta_f", lambda: ipopt().solve(p_with(6, NAN), WARM), ValueError,
          "ipopt-ms: parameter vector is not finite in block(s) eta_f (p[6] = nan)"),
     Case("solver", "ipopt-ms solve: warm start (3, 40)", lambda: ipopt().solve(P0, WARM.T), ValueError,
@@ -546,10 +552,11 @@ CASES: list[Case] = [
     Case("cli", "bench --solvers nope", cli("bench", "good.toml", "--solvers", "nope", "--out", "b",
                                             toml=TOML_GOOD, file="good.toml"),
          None, "exit 2, one line: autoberth: --solvers: unknown solver 'nope'; choose one of panoc, "
-               "panoc-casadi, ipopt-ss, ipopt-ms, fatrop, ipopt-ss-full, ipopt-ms-full, fatrop-full",
+               "panoc-casadi, ipopt-ss, ipopt-ms, fatrop, ipopt-ss-full, ipopt-ms-full, fatrop-full, "
+               "ipopt-ms-jit, fatrop-jit",
          check=one_line_exit_2("autoberth: --solvers: unknown solver 'nope'; choose one of panoc, "
                                "panoc-casadi, ipopt-ss, ipopt-ms, fatrop, ipopt-ss-full, ipopt-ms-full, "
-                               "fatrop-full")),
+                               "fatrop-full, ipopt-ms-jit, fatrop-jit")),
     Case("cli", "dock bad.toml with traffic semi_axes = [1e300, 1e300]",
          cli("dock", "bad.toml", "--out", "o",
              toml=TOML_GOOD + "[[traffic]]\ncenter = [70.0, 50.0]\nsemi_axes = [1e300, 1e300]\n"),

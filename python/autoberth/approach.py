@@ -11,17 +11,20 @@ staging point, turns there to the berth heading (on the spot, in the direction w
 footprint is clear), then follows the leg: ahead (``bow``), astern (``stern``) or crabbing
 (``side``). A candidate is feasible when, on the real hull rectangle,
 
-- the path's end (the staging point) lies in the planner's free water;
+- the transit path reaches the staging point (when the point lies in the planner's padding, the
+  path's last stretch into it, sailed at its heading, keeps the margin on the real hull);
 - the hull sweeping the leg (the convex hull of the rectangles at its two ends) keeps the margin;
 - the turn at the staging point, from the heading the path arrives with to the berth heading,
   sampled every 5 degrees, keeps the margin.
 
-"Keeps the margin" means ``harbor.safety_margin`` from every obstacle and inside the boundary;
+"Keeps the margin" means ``harbor.safety_margin`` plus the MPC's ``HULL_BUFFER`` from every
+obstacle and inside the boundary;
 an obstacle the berth itself is closer to (its own pier, the boats beside a slip) is cleared by
 what the berth pose leaves it, less 2 cm. Candidates are ranked by the time they take (path at
 cruise speed, the leg at its slow speed, the turn at a gentle yaw rate); ``goal.approach``
-restricts the kinds. When no candidate is feasible the route falls back to the direct path to
-the berth (the last resort), so a cramped berth is still tried.
+restricts the kinds. When no candidate is feasible, an explicit ``bow`` or ``stern`` is an error
+naming the berth and why each candidate failed; ``auto`` falls back to the direct path to the
+berth (the last resort), so a cramped berth is still tried.
 """
 from __future__ import annotations
 
@@ -46,6 +49,9 @@ _LEG_SPEED = {"bow": 0.5, "stern": 0.4, "side": 0.25}  # m/s, for ranking only
 _TURN_RATE = 0.12  # rad/s, for ranking only
 _TURN_STEP = math.radians(5.0)
 _OWN_SLACK = 0.02  # m below the berth pose's own clearance that the leg may come
+#: m the MPC's hull terms keep beyond the safety margin (they are soft); the approach is planned
+#: with it too, so that the MPC never has to fight its way into a staging pose
+HULL_BUFFER = 0.15
 DIRECT = "direct"
 
 
@@ -81,13 +87,16 @@ class ApproachPlan:
     rejected: tuple[str, ...] = ()  # why other candidates were not taken (for messages)
 
 
-def berth_requirements(scenario: Scenario, harbor: Harbor) -> tuple[np.ndarray, float]:
-    """The clearance the approach must keep: per obstacle, and to the boundary.
+def berth_requirements(scenario: Scenario, harbor: Harbor, buffer: float = 0.0
+                       ) -> tuple[np.ndarray, float]:
+    """The clearance the hull must keep: per obstacle, and to the boundary.
 
-    ``safety_margin`` everywhere, except where the berth pose itself is closer: there, what
-    the berth leaves, less 2 cm (the berth's own pier, the neighbours of a slip).
+    ``safety_margin`` (plus ``buffer``) everywhere, except where the berth pose itself is
+    closer: there, what the berth leaves, less 2 cm (the berth's own pier, the neighbours of a
+    slip). With ``buffer = 0`` this is the rule runs are measured by; the approach is planned
+    with ``HULL_BUFFER``.
     """
-    v, m = scenario.vessel, harbor.safety_margin
+    v, m = scenario.vessel, harbor.safety_margin + buffer
     hull = geometry.hull_polygon(scenario.goal.pose, v.length, v.beam)
     own = geometry.obstacle_clearances(hull, harbor) if harbor.obstacles else np.zeros(0)
     req = np.minimum(m, np.maximum(own - _OWN_SLACK, 0.0))
@@ -103,7 +112,7 @@ class _Checker:
         self.obstacles = [ShapelyPolygon(o) for o in harbor.obstacles]
         shapely.prepare(self.obstacles)
         self.boundary = ShapelyPolygon(harbor.boundary)
-        self.req, self.req_boundary = berth_requirements(scenario, harbor)
+        self.req, self.req_boundary = berth_requirements(scenario, harbor, HULL_BUFFER)
 
     def clear(self, shape) -> str | None:
         """None if ``shape`` keeps the required clearances, else what it comes too close to."""
@@ -148,12 +157,12 @@ def _candidates(scenario: Scenario, kinds: Sequence[str]):
     for kind in kinds:
         if kind in ("bow", "stern"):
             sign = -1.0 if kind == "bow" else 1.0  # bow: staging behind the berth, drive ahead
-            for d in (1.0, 1.5, 2.0, 3.0, 4.0, 5.0):
+            for d in np.arange(1.0, 5.01, 0.25):
                 dist = d * v.length
                 out.append((kind, np.array([*(goal[:2] + sign * dist * h), psi]),
                             np.array([-sign, 0.0, 0.0]), dist))
         else:
-            for d in (1.5, 2.5, 4.0):
+            for d in (1.5, 2.0, 2.5, 3.0, 4.0, 6.0, 8.0, 11.0, 15.0):  # far ones: a deep slip
                 dist = d * v.beam
                 for side in (1.0, -1.0):  # staging to port (+n) or starboard of the berth
                     out.append(("side", np.array([*(goal[:2] + side * dist * n), psi]),
@@ -200,8 +209,12 @@ def plan_approach(scenario: Scenario, harbor: Harbor, pmap, start_eta,
         plan = _plan_in(scenario, harbor, m, start_eta, exclude, kinds, rejected)
         if plan is not None:
             return plan
-    # The last resort: the direct path to the berth (the MPC's circles find their own way in).
     goal = np.asarray(scenario.goal.pose, float)
+    if scenario.goal.approach != "auto" and not exclude:
+        why = "; ".join(rejected[:3]) + ("; ..." if len(rejected) > 3 else "")
+        raise planner.PlanningError(f"no {scenario.goal.approach} approach into the berth "
+                                    f"{_pose(goal)}: {why or 'no candidate'}")
+    # The last resort: the direct path to the berth (the MPC's circles find their own way in).
     start = np.asarray(start_eta, float)
     error = None
     for m in reversed(pmaps):  # the exact map first: it leaves the most water
@@ -231,9 +244,6 @@ def _plan_in(scenario, harbor, pmap, start_eta, exclude, kinds, rejected) -> App
         if best is not None and dist / _LEG_SPEED[kind] >= best.cost:
             continue  # cannot beat the best: its leg alone takes longer
         label = f"{kind} {dist:.1f} m"
-        if not pmap.free.covers(Point(staging[:2])):
-            rejected.append(f"{label}: staging point not in free water")
-            continue
         why = check.clear(check.leg(staging, goal))
         if why:
             rejected.append(f"{label}: leg too close to {why}")
@@ -244,6 +254,14 @@ def _plan_in(scenario, harbor, pmap, start_eta, exclude, kinds, rejected) -> App
             rejected.append(f"{label}: {exc}")
             continue
         arrive = _arrival_heading(path, start[2])
+        if not pmap.free.covers(Point(staging[:2])):
+            # the path ends in the padding (snapped into it): the last stretch must clear the
+            # real hull, sailed at the heading it arrives with
+            a = (*path[-2], arrive)
+            why = check.clear(shapely.convex_hull(shapely.union(check.hull(a), check.hull((*staging[:2], arrive)))))
+            if why:
+                rejected.append(f"{label}: the way into the staging point comes too close to {why}")
+                continue
         turn = _wrap(staging[2] - arrive)
         why = check.turn(staging[:2], arrive, turn)
         if why and abs(turn) > math.radians(30):  # the other way round

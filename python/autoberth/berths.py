@@ -3,6 +3,8 @@
 ``pier_berths`` puts a berth alongside every face of every obstacle that is long enough for the
 hull, in both headings, ``offset`` m off the face (hull side to face), and keeps the poses that
 are valid scenario goals (hull inside the boundary and ``safety_margin`` from every obstacle).
+Only the part of a face in the water counts: a finger pier drawn across the shore line gets its
+berth centred on the wet part of its face (which must be a hull long), not on the whole edge.
 ``random_starts`` draws start poses in free water with a random heading, seeded.
 ``variants`` combines them into scenarios.
 """
@@ -13,6 +15,8 @@ from dataclasses import dataclass, replace
 from typing import Iterator
 
 import numpy as np
+from shapely.geometry import LineString
+from shapely.geometry import Polygon as ShapelyPolygon
 
 from . import geometry
 from .scenario import FieldError, Goal, Scenario
@@ -35,6 +39,7 @@ def pier_berths(scenario: Scenario, offset: float = 1.0, min_face: float | None 
     """Every face at least ``min_face`` long (default: the hull length), both headings."""
     v, harbor = scenario.vessel, scenario.harbor
     min_face = v.length if min_face is None else min_face
+    water = ShapelyPolygon(harbor.boundary)
     out = []
     for i, poly in enumerate(harbor.obstacles):
         p = geometry.orient_ccw(np.asarray(poly, float))
@@ -44,15 +49,32 @@ def pier_berths(scenario: Scenario, offset: float = 1.0, min_face: float | None 
             length = float(np.hypot(*d))
             if length < min_face:
                 continue
+            wet = _wet_part(water, a, b)
+            if wet is None or wet[1] < min_face:
+                continue
             t = d / length
             n = np.array([t[1], -t[0]])  # outward normal of a counter-clockwise polygon
-            centre = (a + b) / 2 + n * (offset + v.beam / 2)
+            centre = wet[0] + n * (offset + v.beam / 2)
             psi = math.atan2(t[1], t[0])
             for heading in (psi, psi + math.pi):
                 pose = (float(centre[0]), float(centre[1]), float(math.remainder(heading, 2 * math.pi)))
                 if _valid_goal(scenario, pose):
                     out.append(Berth(i, j, pose))
     return out
+
+
+def _wet_part(water, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """(midpoint, length) of the longest stretch of the face a-b inside the water, or None."""
+    seg = LineString([a, b])
+    if water.covers(seg):
+        return (a + b) / 2, float(seg.length)
+    cut = water.intersection(seg)
+    parts = [g for g in getattr(cut, "geoms", [cut]) if isinstance(g, LineString) and g.length > 0]
+    if not parts:
+        return None
+    best = max(parts, key=lambda g: g.length)
+    (x0, y0), (x1, y1) = best.coords[0], best.coords[-1]
+    return np.array([(x0 + x1) / 2, (y0 + y1) / 2]), float(best.length)
 
 
 def _valid_goal(scenario: Scenario, pose) -> bool:

@@ -103,7 +103,7 @@ class MpcMap:
     boundary_rows: np.ndarray  # (n, BOUNDARY.width), every row on
 
 
-HULL_BUFFER = 0.15  # m the MPC's hull terms keep beyond the safety margin (the terms are soft)
+from .approach import HULL_BUFFER  # noqa: E402  (m the hull terms keep beyond the margin)
 BERTH_GAP = 0.3  # m the circles stay short of the berth pose's reference points
 
 
@@ -141,6 +141,21 @@ def hull_margins(pieces: Sequence[np.ndarray], harbor: Harbor, scenario: Scenari
     return [float(min(m, max(c - 0.02, 0.0))) for c in own], float(min(m, max(inside - 0.02, 0.0)))
 
 
+def boundary_pads(a: np.ndarray, b: np.ndarray, scenario: Scenario, padding: float
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """m, per boundary edge (a.q <= b): the circles' padding and the hull terms' margin, as for
+    obstacles: ``padding`` and ``safety_margin + HULL_BUFFER``, less where the berth pose is
+    closer to that edge (a berth whose bow is close to the shore)."""
+    v, m = scenario.vessel, scenario.harbor.safety_margin + HULL_BUFFER
+    goal_pts = geometry.reference_points(scenario.goal.pose, v.length)
+    corners = np.asarray(geometry.hull_polygon(scenario.goal.pose, v.length, v.beam).exterior.coords)[:-1]
+    d_pts = np.min(b[None, :] - goal_pts @ a.T, axis=0)
+    d_hull = np.min(b[None, :] - corners @ a.T, axis=0)
+    pads = np.minimum(padding, np.maximum(d_pts - BERTH_GAP, 0.0))
+    margins = np.minimum(m, np.maximum(d_hull - 0.02, 0.0))
+    return pads, margins
+
+
 def mpc_obstacles(harbor: Harbor, scenario: Scenario, padding: float) -> list[np.ndarray]:
     """The harbor's convex pieces (``geometry.convex_pieces``: every obstacle's, then the
     notches of a non-convex boundary), padded for the MPC's three circles (:func:`circle_pads`)."""
@@ -157,16 +172,17 @@ def build_map(harbor: Harbor, scenario: Scenario) -> MpcMap:
     pmap = planner.padded_map(harbor, scenario.vessel)
     hp = geometry.convex_pieces(harbor)
     pads = circle_pads(hp.pieces, scenario, spec_padding)
-    margins, boundary_margin = hull_margins(hp.pieces, harbor, scenario, hp.hull)
+    margins, _ = hull_margins(hp.pieces, harbor, scenario, hp.hull)
     v = scenario.vessel
     a, b = geometry.halfspaces(pmap.boundary)
+    b_real = b + pmap.padding  # the real (convex hull of the) boundary: pmap's is moved in by R + margin
+    row_pads, row_margins = boundary_pads(a, b_real, scenario, spec_padding)
     rows = BOUNDARY.empty(len(b))
     rows[:, BOUNDARY["normal"]] = a
-    # the circles' rows: the real hull's boundary moved in by the circle padding, not the
-    # planner's (pmap.boundary is moved in by R + margin)
-    rows[:, BOUNDARY["offset"]] = (b + pmap.padding - spec_padding)[:, None]
+    # the circles' rows: the real boundary moved in by the circle padding (less near the berth)
+    rows[:, BOUNDARY["offset"]] = (b_real - row_pads)[:, None]
     rows[:, BOUNDARY["on"]] = 1.0
-    rows[:, BOUNDARY["corner_pad"]] = spec_padding - boundary_margin
+    rows[:, BOUNDARY["corner_pad"]] = (row_pads - row_margins)[:, None]
     rows[:, BOUNDARY["hull_on"]] = 1.0
     static = StaticSlots(hp.pieces, pads, margins, (v.length / 2, v.beam / 2))
     return MpcMap(harbor=harbor, planner_map=pmap,

@@ -162,6 +162,7 @@ class Supervisor:
 
     STAGE_ZONE = 3.0  # m before the staging point where the boat stops to turn
     POINT_ZONE = 2.0  # m before the berth where every stage is pulled towards it
+    PIVOT_TOLERANCE = 0.75  # m from the staging point within which the turn there may begin
 
     def __init__(self, scenario: Scenario, config, route: Route):
         self.scenario, self.config = scenario, config
@@ -189,6 +190,7 @@ class Supervisor:
         self.stuck = 0  # no-progress re-plans so far
         self._excluded: list[tuple[str, float]] = []  # approaches that got stuck
         self._hold_since: float | None = None
+        self._near_since: float | None = None  # since when the boat is within 1 m of the berth
         self._stuck_pending = False
         self._caps = _SpeedCaps(scenario, config)
         self._free = None  # the planner's free water, for the terminal target's line of sight
@@ -285,8 +287,13 @@ class Supervisor:
             return
         goal = self.scenario.goal.pose
         if math.hypot(snap.eta[0] - goal[0], snap.eta[1] - goal[1]) < 1.0:
-            self._best_t = None  # at the berth: settling is the sim's business
+            self._best_t = None  # at the berth: settling is the sim's business, for a while
+            self._near_since = t if self._near_since is None else self._near_since
+            if t - self._near_since >= 2 * cfg.stuck_time:
+                self._give_up(t, "stuck", f"within 1 m of the berth for {t - self._near_since:.0f} s "
+                                          "without settling in it")
             return
+        self._near_since = None
         progress = self._progress(snap.eta)
         if self._best_t is None or progress < self._best - cfg.stuck_distance:
             self._best, self._best_t = progress, t
@@ -403,12 +410,14 @@ class Supervisor:
         w_full = self.base_weights[WEIGHT_NAMES.index("terminal_psi")]
         if not self.staged:
             err = float(np.hypot(*(eta[:2] - ap.staging[:2])))
-            if err < 1.5 and abs(wrap(eta[2] - goal[2])) < math.radians(10):
+            if err < 1.5 and abs(wrap(eta[2] - goal[2])) < math.radians(15):
                 self.staged = True
         if self.staged:
             return self._on_leg(eta)
         remaining = self._remaining()
-        aligned = abs(ap.turn) < math.radians(20)
+        # a bow leg that the path already arrives lined up with needs no stop at the staging
+        # point; a stern or sideways leg starts from rest
+        aligned = ap.kind == "bow" and abs(ap.turn) < math.radians(20)
         if remaining > self.STAGE_ZONE or (aligned and remaining > 0.5):
             # the path to the staging point; no stop when the path arrives lined up
             reach = min(self.lookahead, self._reach_now())
@@ -417,10 +426,13 @@ class Supervisor:
             to_go = tr.remaining(self.s) if aligned else remaining
             ref_u = min(v.cruise_speed, self.braking_speed(to_go))
             psi = tr.heading_at(min(self.s + self.lookahead, self.route.s_stage - 1e-6))
+            weights = {"terminal_psi": self.config.transit_psi_weight}
             if aligned and remaining <= self.approach:
                 psi = goal[2]
+                weights = {"terminal_psi": self.base_weights[WEIGHT_NAMES.index("terminal_psi")],
+                           "stage_psi": self.config.leg_psi_weight}
             return (np.array([xy[0], xy[1], eta[2] + wrap(psi - eta[2])]), np.array([ref_u, 0.0, 0.0]),
-                    self._weights(terminal_psi=self.config.transit_psi_weight))
+                    self._weights(**weights))
         return self._staging_turn(eta)
 
     def _staging_turn(self, eta):
@@ -430,6 +442,8 @@ class Supervisor:
         left = wrap(goal[2] - eta[2])
         if ap.turn != 0 and np.sign(left) != np.sign(ap.turn) and abs(left) > math.radians(30):
             left += math.copysign(2 * math.pi, ap.turn)
+        if float(np.hypot(*(eta[:2] - ap.staging[:2]))) > self.PIVOT_TOLERANCE:
+            left = 0.0  # the footprint was checked at the staging point: get there, then turn
         psi_f = eta[2] + float(np.clip(left, -math.pi / 2, math.pi / 2))
         self._point = ap.staging[:2]
         return (np.array([ap.staging[0], ap.staging[1], psi_f]), np.zeros(3),

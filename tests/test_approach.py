@@ -1,0 +1,144 @@
+"""Docking at any berth: the approach, the speed caps, the settle, progress supervision, and the
+contact check between control steps."""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from shapely.geometry import Polygon as ShapelyPolygon
+
+import autoberth
+from autoberth import geometry
+from autoberth.approach import berth_requirements, plan_approach, route_maps
+from autoberth.mpc import MpcConfig, plan_route
+from autoberth.scenario import parse_scenario
+from autoberth.sim import swept_clearance
+from autoberth.supervisor import Mode, Supervisor
+from autoberth.world import Snapshot
+
+SCENARIOS = __import__("pathlib").Path(__file__).resolve().parents[1] / "scenarios"
+
+# An open harbor with one long pier; the berth on its east face, bow north, and a start to the
+# north-west: the path arrives from the north, against the berth heading (the issue's first case).
+OPPOSED = {
+    "name": "opposed",
+    "harbor": {"boundary": [[0, 0], [140, 0], [140, 120], [0, 120]],
+               "obstacles": [[[60, 20], [68, 20], [68, 90], [60, 90]]]},
+    "start": {"pose": [30.0, 105.0, 0.0]},
+    "goal": {"pose": [70.95, 55.0, 90.0], "time_limit": 400.0},
+}
+
+
+@pytest.fixture(scope="module")
+def small():
+    return autoberth.load_scenario(SCENARIOS / "small.toml")
+
+
+@pytest.fixture(scope="module")
+def opposed():
+    return parse_scenario(OPPOSED, "opposed.toml")
+
+
+@pytest.fixture(scope="module")
+def opposed_run(opposed):
+    run = autoberth.dock(opposed)
+    return run, run.metrics()
+
+
+def test_a_berth_opposing_the_arrival_docks_settled_the_right_way_round(opposed, opposed_run):
+    run, m = opposed_run
+    assert m["docked"] and m["reason"] == "docked", m["reason"]
+    assert m["final_position_error_m"] <= 0.10 and m["final_heading_error_deg"] <= 1.0
+    assert m["min_margin_clearance_m"] >= 0.0 and not m["collision"]
+    assert m["top_speed_mps"] <= opposed.harbor.speed_limit + 1e-9
+    # settled: the last settle_time seconds at rest inside the tolerances
+    r = run.result
+    tail = r.t >= r.t[-1] - opposed.goal.settle_time - 1e-9
+    assert m["settle"]["held_s"] == pytest.approx(opposed.goal.settle_time)
+    nu = r.nu_actual[tail]
+    assert np.all(np.hypot(nu[:, 0], nu[:, 1]) <= 0.05 + 1e-9) and np.all(np.abs(nu[:, 2]) <= 0.01 + 1e-9)
+
+
+def test_the_approach_is_lined_up_on_the_berth_and_clear_on_the_real_hull(opposed):
+    plan = plan_approach(opposed, opposed.harbor, route_maps(opposed.harbor, opposed.vessel),
+                         opposed.start)
+    ap = plan.approach
+    assert ap.kind in ("bow", "stern", "side")
+    assert ap.staging[2] == pytest.approx(opposed.goal.pose[2])
+    # the staging pose and the leg keep the margin (the berth's own pier: what the berth leaves)
+    req, _ = berth_requirements(opposed, opposed.harbor)
+    pier = ShapelyPolygon(opposed.harbor.obstacles[0])
+    hull = geometry.hull_polygon(ap.staging, opposed.vessel.length, opposed.vessel.beam)
+    assert pier.distance(hull) >= req[0] - 1e-9
+    assert np.allclose(plan.path[-1], opposed.goal.pose[:2])
+    assert np.allclose(plan.path[-2], ap.staging[:2])
+
+
+@pytest.mark.parametrize("kind", ["bow", "stern"])
+def test_goal_approach_restricts_the_kind(opposed, kind):
+    sc = replace(opposed, goal=replace(opposed.goal, approach=kind))
+    plan = plan_approach(sc, sc.harbor, route_maps(sc.harbor, sc.vessel), sc.start)
+    assert plan.approach.kind == kind
+    route = plan_route(sc, sc.harbor, sc.start)
+    assert route.astern == (kind == "stern")
+
+
+def test_a_lower_speed_limit_is_never_exceeded(small):
+    sc = replace(small, harbor=replace(small.harbor, speed_limit=0.8))
+    m = autoberth.dock(sc).metrics()
+    assert m["docked"], m["reason"]
+    assert 0.7 < m["top_speed_mps"] <= 0.8 + 1e-9
+
+
+def _snap(t, eta):
+    return Snapshot(t=t, eta=np.asarray(eta, float), nu=np.zeros(3))
+
+
+def test_no_progress_asks_for_another_approach_then_gives_up(small):
+    config = MpcConfig()
+    sup = Supervisor(small, config, plan_route(small, small.harbor, small.start))
+    first = sup.route.approach.key
+    eta = np.asarray(small.start, float)
+    t, requests = 0.0, []
+    while sup.verdict is None and t < 400:
+        sup.targets(_snap(t, eta))  # the boat never moves
+        req = sup.replan_request(_snap(t, eta), False)
+        if req is not None:
+            requests.append(req)
+            sup.replanned(_snap(t, eta), req, plan_route(small, small.harbor, eta, exclude=req.exclude))
+        t += 0.25
+    stuck = [e for e in sup.log if e["event"] == "stuck"]
+    assert [r.reason for r in requests] == ["no progress"] * config.max_stuck
+    assert first in requests[0].exclude  # the approach that got stuck is not planned again
+    # one event per time without progress, and the last one's verdict
+    assert len(stuck) == config.max_stuck + 2 and sup.verdict == "stuck"
+    assert stuck[-1]["detail"] == f"{config.max_stuck} re-plans made no progress"
+    assert stuck[0]["t"] == pytest.approx(config.stuck_time, abs=0.25)
+
+
+def test_a_long_hold_ends_the_run_as_boxed_in(small):
+    config = MpcConfig()
+    sup = Supervisor(small, config, plan_route(small, small.harbor, small.start))
+    eta = np.asarray(small.start, float)
+    sup._hold(_snap(0.0, eta), "every way blocked (test)")
+    t = 0.0
+    while sup.verdict is None and t < 300:
+        assert sup.targets(_snap(t, eta)).mode is Mode.HOLD
+        t += 0.25
+    assert sup.verdict == "boxed_in" and t == pytest.approx(config.boxed_in_after, abs=0.5)
+
+
+def test_a_contact_between_two_rows_is_caught():
+    # a thin post the hull passes through between two rows 0.25 s apart, clear at both rows
+    sc = parse_scenario({
+        "name": "post", "harbor": {"boundary": [[0, 0], [100, 0], [100, 40], [0, 40]],
+                                   "obstacles": [[[49.9, 18.8], [50.1, 18.8], [50.1, 19.0], [49.9, 19.0]]]},
+        "start": {"pose": [10.0, 20.0, 90.0]}, "goal": {"pose": [90.0, 20.0, 90.0]}}, "post.toml")
+    v = sc.vessel
+    # heading north, moving east 5 m in one step: at both ends the hull is clear of the post
+    a, b = (47.0, 20.0, math.pi / 2), (53.0, 20.0, math.pi / 2)
+    for pose in (a, b):
+        assert geometry.clearance(geometry.hull_polygon(pose, v.length, v.beam), sc.harbor) > 0
+    assert swept_clearance(v, a, b, sc.harbor, (), 0.25) < 0
