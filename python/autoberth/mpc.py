@@ -136,8 +136,12 @@ class MpcConfig:
         if name == "kinematic":
             return base
         d = plant_settings(vessel, base)
+        # a real boat lags its commands (the rig's tracking): near obstacles it gets half the
+        # slow zone's speed and braking rate, from 0.5 m farther out
+        d0, v0, a0 = base.slow_zone
         return replace(base, weights={**base.weights, **d["weights"]}, stop_decel=d["stop_decel"],
-                       sway_max=d["sway_max"], yaw_rate_max=d["yaw_rate_max"], plant=name)
+                       sway_max=d["sway_max"], yaw_rate_max=d["yaw_rate_max"], plant=name,
+                       slow_zone=(d0 + 0.5, v0 / 2, a0 / 2))
 
 
 #: the share of the boat's measured acceleration (capability) the MPC plans with; the rest is
