@@ -76,6 +76,36 @@ def test_the_approach_is_lined_up_on_the_berth_and_clear_on_the_real_hull(oppose
     assert np.allclose(plan.path[-2], ap.staging[:2])
 
 
+def test_the_turn_at_the_staging_point_is_checked_from_the_heading_before_a_stub():
+    from autoberth.approach import _arrival
+
+    # a staging point snapped into the padding ends the path with a stub a few cm long, at right
+    # angles to the way the boat really arrives (south)
+    path = np.array([[90.0, 60.0], [36.35, 61.65], [36.25, 47.05], [36.38, 47.05]])
+    heading, before = _arrival(path, 0.0, back=6.25)
+    assert heading == pytest.approx(math.atan2(47.05 - 61.65, 36.25 - 36.35))
+    assert np.allclose(before, path[1])
+    # a last segment longer than ``back`` is the arrival heading itself
+    heading, before = _arrival(path[:3], 0.0, back=6.25)
+    assert heading == pytest.approx(math.atan2(47.05 - 61.65, 36.25 - 36.35))
+    assert _arrival(path[:1], 0.3, back=6.25)[0] == 0.3  # no segment: the start heading
+
+
+def test_a_start_that_rounds_the_pier_head_docks_in_its_time():
+    # from east of the T-pier's stem the path rounds the head's west end and comes down to the
+    # berth; it used to arrive at the staging point "lined up" through a 13 cm stub, turn to the
+    # berth heading 27 m early and stall at the head's corner
+    sc = autoberth.load_scenario(SCENARIOS / "shapes" / "t-pier.toml")
+    sc = replace(sc, start=(94.5, 12.85, 0.22), goal=replace(sc.goal, time_limit=600.0))
+    plan = plan_approach(sc, sc.harbor, route_maps(sc.harbor, sc.vessel), sc.start)
+    run = autoberth.dock(sc)
+    m = run.metrics()
+    assert m["docked"] and not m["collision"], m["reason"]
+    assert m["time_to_dock_s"] < 400.0
+    if plan.approach.kind == "bow":
+        assert abs(plan.approach.turn) > math.radians(45)  # the real turn, not the stub's 0
+
+
 @pytest.mark.parametrize("kind", ["bow", "stern"])
 def test_goal_approach_restricts_the_kind(opposed, kind):
     sc = replace(opposed, goal=replace(opposed.goal, approach=kind))

@@ -143,11 +143,30 @@ def test_random_variants_are_reproducible_and_every_start_is_clear():
     assert len({v.start for v in a}) == 6
     for v in a:
         assert _clear_of_everything(v), v.start
-        assert (v.harbor, v.goal, v.traffic, v.events) == (sc.harbor, sc.goal, sc.traffic, sc.events)
+        assert (v.harbor, v.traffic, v.events) == (sc.harbor, sc.traffic, sc.events)
+        assert replace(v.goal, time_limit=sc.goal.time_limit) == sc.goal
         assert -math.pi <= v.start[2] < math.pi
     # a harbor with little free water: still only clear poses (many draws are rejected)
     crowded = load_scenario(ROOT / "scenarios" / "narrow-passage.toml")
     assert all(_clear_of_everything(v) for v in suite.random_variants(crowded, 0, 10, seed=5))
+
+
+def test_a_variant_farther_from_the_berth_gets_a_longer_time_limit():
+    from autoberth.mpc import plan_route
+
+    sc = load_scenario(ROOT / "scenarios" / "shapes" / "t-pier.toml")
+
+    def length(s):
+        return plan_route(s, s.harbor, s.start).tracker.length
+
+    base = length(sc)
+    for v in suite.random_variants(sc, 0, 6, seed=1):
+        ratio = length(v) / base
+        assert v.goal.time_limit == pytest.approx(sc.goal.time_limit * max(ratio, 1.0))
+        assert replace(v.goal, time_limit=sc.goal.time_limit) == sc.goal  # nothing else changes
+    far = replace(sc, start=(94.5, 12.85, 0.22))
+    assert suite._scaled_time_limit(sc, far).goal.time_limit > 1.5 * sc.goal.time_limit
+    assert suite._scaled_time_limit(sc, sc).goal.time_limit == sc.goal.time_limit
 
 
 def test_the_tasks_carry_the_variants_in_order(tmp_path):

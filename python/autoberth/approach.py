@@ -253,11 +253,11 @@ def _plan_in(scenario, harbor, pmap, start_eta, exclude, kinds, rejected) -> App
         except (planner.PlanningError, ValueError) as exc:
             rejected.append(f"{label}: {exc}")
             continue
-        arrive = _arrival_heading(path, start[2])
+        arrive, before = _arrival(path, start[2], v.length / 2)
         if not pmap.free.covers(Point(staging[:2])):
             # the path ends in the padding (snapped into it): the last stretch must clear the
             # real hull, sailed at the heading it arrives with
-            a = (*path[-2], arrive)
+            a = (*before, arrive)
             why = check.clear(shapely.convex_hull(shapely.union(check.hull(a), check.hull((*staging[:2], arrive)))))
             if why:
                 rejected.append(f"{label}: the way into the staging point comes too close to {why}")
@@ -281,9 +281,22 @@ def _plan_in(scenario, harbor, pmap, start_eta, exclude, kinds, rejected) -> App
     return None
 
 
-def _arrival_heading(path: np.ndarray, start_psi: float) -> float:
-    d = path[-1] - path[-2] if len(path) >= 2 else np.zeros(2)
-    return float(math.atan2(d[1], d[0])) if np.hypot(*d) > 1e-6 else float(start_psi)
+def _arrival(path: np.ndarray, start_psi: float, back: float) -> tuple[float, np.ndarray]:
+    """The heading the boat arrives at the end of ``path`` with, and the vertex it comes from.
+
+    That is the heading of the segment that holds the point ``back`` m before the end: a hull
+    cannot round a corner within a stub of a last segment (a staging point snapped into the
+    padding ends the path with one a few centimetres long), so the turn at the staging point is
+    checked from the heading before the stub.
+    """
+    left = float(back)
+    for k in range(len(path) - 1, 0, -1):
+        d = path[k] - path[k - 1]
+        n = float(np.hypot(*d))
+        if n > 1e-6 and (n >= left or k == 1):
+            return float(math.atan2(d[1], d[0])), path[k - 1]
+        left -= n
+    return float(start_psi), path[0]
 
 
 def _length(path: np.ndarray) -> float:

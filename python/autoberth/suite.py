@@ -34,7 +34,9 @@ rebuilt with ``dataclasses.replace(scenario, start=...)``, whose own validation 
 outside the boundary, closer than ``safety_margin`` to an obstacle or to a traffic vessel at
 t = 0 (``FieldError``), and the hull must also keep ``safety_margin`` from the boundary. Rejected
 draws are simply followed by the next draw of the same generator, so the variants depend on
-(S, i, k) only: not on the worker count or the order runs finish in.
+(S, i, k) only: not on the worker count or the order runs finish in. A variant whose planned
+route is longer than the scenario's own gets the goal's ``time_limit`` scaled by the ratio of the
+two route lengths (the file's limit was written for the file's start).
 
 Weather variants (random wind and current) are not generated: the only plant is the kinematic
 one, which has no wind or current, and ``simulate`` refuses a scenario with an environment on it.
@@ -236,11 +238,34 @@ def random_variants(scenario: Scenario, index: int, count: int, seed: int) -> li
             except (FieldError, ValueError):
                 continue
             if _hull_keeps_margin_from_boundary(variant):
-                out.append(variant)
+                out.append(_scaled_time_limit(scenario, variant))
                 break
         else:
             raise SuiteError(f"{scenario.source}: no clear random start pose in {MAX_DRAWS} draws")
     return out
+
+
+def _route_length(sc: Scenario) -> float | None:
+    from .mpc import plan_route
+
+    try:
+        route = plan_route(sc, sc.harbor, sc.start)
+    except Exception:  # noqa: BLE001 - no path: the run itself reports it
+        return None
+    return float(route.tracker.length)
+
+
+def _scaled_time_limit(scenario: Scenario, variant: Scenario) -> Scenario:
+    """``variant`` with the scenario's ``time_limit`` scaled by the ratio of their planned route
+    lengths, when the variant's is longer (a start across the harbor is not given the time of
+    one beside the berth)."""
+    from .scenario import MAX_TIME_LIMIT
+
+    mine, theirs = _route_length(scenario), _route_length(variant)
+    if not mine or not theirs or theirs <= mine:
+        return variant
+    limit = min(scenario.goal.time_limit * theirs / mine, MAX_TIME_LIMIT)
+    return replace(variant, goal=replace(variant.goal, time_limit=float(limit)))
 
 
 @dataclass(frozen=True)

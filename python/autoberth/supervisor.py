@@ -427,13 +427,20 @@ class Supervisor:
             ref_u = min(v.cruise_speed, self.braking_speed(to_go))
             psi = tr.heading_at(min(self.s + self.lookahead, self.route.s_stage - 1e-6))
             weights = {"terminal_psi": self.config.transit_psi_weight}
-            if aligned and remaining <= self.approach:
+            if aligned and remaining <= self.approach and self._lined_up_to_stage(goal[2]):
                 psi = goal[2]
                 weights = {"terminal_psi": self.base_weights[WEIGHT_NAMES.index("terminal_psi")],
                            "stage_psi": self.config.leg_psi_weight}
             return (np.array([xy[0], xy[1], eta[2] + wrap(psi - eta[2])]), np.array([ref_u, 0.0, 0.0]),
                     self._weights(**weights))
         return self._staging_turn(eta)
+
+    def _lined_up_to_stage(self, psi: float, tolerance: float = math.radians(20), step: float = 1.0) -> bool:
+        """Whether the path from here to the staging point runs within ``tolerance`` of ``psi``
+        (no corner left on it: the berth heading may take over)."""
+        tr, s_stage = self.route.tracker, self.route.s_stage
+        samples = np.append(np.arange(self.s, s_stage, step), s_stage - 1e-6)
+        return all(abs(wrap(tr.heading_at(float(si)) - psi)) <= tolerance for si in samples)
 
     def _staging_turn(self, eta):
         """At the staging point: stop there and turn the checked way round, by at most 90
