@@ -169,6 +169,38 @@ def test_a_variant_farther_from_the_berth_gets_a_longer_time_limit():
     assert suite._scaled_time_limit(sc, sc).goal.time_limit == sc.goal.time_limit
 
 
+def test_on_a_plant_with_weather_the_variants_get_random_wind_and_current(tmp_path):
+    sc = load_scenario(ROOT / "scenarios" / "busy" / "krossholmen.toml")
+    calm = suite.random_variants(sc, 2, 5, seed=3)
+    wet = suite.random_variants(sc, 2, 5, seed=3, weather=True)
+    assert [v.start for v in wet] == [v.start for v in calm]  # the weather has its own generator
+    assert all(v.environment is None for v in calm)
+    envs = [v.environment for v in wet]
+    assert envs == [v.environment for v in suite.random_variants(sc, 2, 5, seed=3, weather=True)]
+    assert len({e.wind for e in envs}) == 5 and len({e.seed for e in envs}) == 5
+    for e in envs:
+        assert 0 <= e.wind[0] <= suite.WIND_MAX and 0 <= e.wind[1] < 2 * math.pi and e.gusts
+        assert math.hypot(*e.current) <= suite.CURRENT_MAX + 1e-12
+    tasks = suite.make_tasks([sc], tmp_path, random=2, seed=3, plant="dynamic")
+    assert [t.plant for t in tasks] == ["dynamic"] * 3
+    assert tasks[0].scenario.environment == sc.environment  # the file's own run: the file's weather
+    assert tasks[1].scenario.environment == suite.random_weather(3, 0, 1)
+    with pytest.raises(suite.SuiteError, match="plant: must be one of kinematic, dynamic, can, got 'boat'"):
+        suite.make_tasks([sc], tmp_path, plant="boat")
+
+
+def test_a_dynamic_suite_docks_in_its_random_weather(tmp_path):
+    sc = load_scenario(SMALL)
+    result = suite.run_suite([sc], tmp_path, random=1, seed=2, workers=1, plant="dynamic")
+    assert [r["status"] for r in result.rows] == ["ok", "ok"], [r["failure"] for r in result.rows]
+    variant = result.rows[1]
+    env = result.tasks[1].scenario.environment
+    assert variant["plant"] == "dynamic" and variant["wind_speed_mps"] == pytest.approx(env.wind[0])
+    assert variant["wind_speed_mps"] > 0 and variant["current_mps"] == pytest.approx(math.hypot(*env.current))
+    m = json.loads((tmp_path / "runs" / "small-r1" / "metrics.json").read_text())
+    assert m["plant"] == "dynamic" and m["environment"]["wind_speed_mps"] == pytest.approx(env.wind[0])
+
+
 def test_the_tasks_carry_the_variants_in_order(tmp_path):
     sc = load_scenario(SMALL)
     tasks = suite.make_tasks([sc, sc], tmp_path, random=2, seed=9)

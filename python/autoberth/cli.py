@@ -355,7 +355,7 @@ def cmd_suite(args) -> int:
             print(f"autoberth: warning: skipped {message}", file=sys.stderr)
         result = suite.run_suite(scenarios, out, errors=errors, random=args.random, seed=args.seed,
                                  workers=args.workers, client=client, solver=args.solver,
-                                 timeout=args.timeout, progress=True)
+                                 timeout=args.timeout, progress=True, plant=args.plant)
     except suite.SuiteError as exc:
         raise CliError(str(exc)) from None
     finally:
@@ -438,6 +438,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="run on the Dask cluster of this scheduler (tcp://HOST:PORT) instead")
     su.add_argument("--out", default="suite-out", help="output folder (default: suite-out)")
     su.add_argument("--solver", default="panoc", help=f"one of {', '.join(SOLVER_NAMES)} (default panoc)")
+    su.add_argument("--plant", default="kinematic", choices=("kinematic", "dynamic", "can"),
+                    help="the boat the runs dock (default kinematic); on dynamic or can every random "
+                         "variant also gets random wind and current")
     su.add_argument("--timeout", type=float, default=600.0, metavar="S",
                     help="wall-clock seconds per run before it counts as failed (default 600)")
     su.set_defaults(func=cmd_suite)

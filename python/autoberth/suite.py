@@ -38,9 +38,14 @@ draws are simply followed by the next draw of the same generator, so the variant
 route is longer than the scenario's own gets the goal's ``time_limit`` scaled by the ratio of the
 two route lengths (the file's limit was written for the file's start).
 
-Weather variants (random wind and current) are not generated: the only plant is the kinematic
-one, which has no wind or current, and ``simulate`` refuses a scenario with an environment on it.
-They need a plant that models wind.
+Weather
+-------
+With ``plant="dynamic"`` (or ``"can"``) every random variant also gets random weather, drawn
+from its own generator ``default_rng([S, i, k, 1])`` (so its start pose is the kinematic
+suite's): a wind of U(0, ``WIND_MAX``) m/s from a uniform direction with NORSOK gusts, and a
+uniform current of U(0, ``CURRENT_MAX``) m/s towards a uniform direction, ``environment.seed``
+drawn too. The file's own run keeps the file's ``[environment]``. The kinematic plant has no
+wind or current: its variants are calm (``simulate`` refuses an environment on it).
 
 Score
 -----
@@ -86,7 +91,7 @@ import numpy as np
 
 from .report import SUMMARY_LABELS, format_value, write_report
 from .supervisor import Mode
-from .scenario import Scenario, ScenarioError, load_scenario
+from .scenario import Environment, Scenario, ScenarioError, load_scenario
 
 __all__ = [
     "COLUMNS",
@@ -112,6 +117,9 @@ HARD_KILL_GRACE_S = 10.0  # s past the timeout before a local worker is killed
 DEFAULT_TIMEOUT_S = 600.0
 CONNECT_TIMEOUT = "10s"  # to a Dask scheduler
 MAX_DRAWS = 10_000  # random start poses tried per variant
+WIND_MAX = 8.0  # m/s, the weather of random variants on a plant that models it
+CURRENT_MAX = 0.3  # m/s
+PLANTS = ("kinematic", "dynamic", "can")
 SCORE_WEIGHTS = {"position": 0.4, "heading": 0.2, "time": 0.2, "clearance": 0.2}
 SCORE_CLEARANCE_M = 1.0  # clearance that earns the whole clearance term
 
@@ -126,6 +134,7 @@ _FALLBACKS = ("kept_warm_start", "shifted_plan", "controlled_stop")
 COLUMNS = (
     "run", "source", "seed", "variant", "status", "failure",
     "start_x", "start_y", "start_heading_deg",
+    "wind_speed_mps", "wind_from_deg", "current_mps", "current_to_deg",
     # metrics.json, flattened (contract keys first, as there)
     "scenario", "solver", "plant", "docked", "collision",
     "final_position_error_m", "final_heading_error_deg", "time_to_dock_s", "min_clearance_m",
@@ -213,8 +222,21 @@ def _hull_keeps_margin_from_boundary(sc: Scenario) -> bool:
     return geometry.boundary_clearance(hull, sc.harbor.boundary) >= sc.harbor.safety_margin
 
 
-def random_variants(scenario: Scenario, index: int, count: int, seed: int) -> list[Scenario]:
-    """``count`` variants ``<name>-r1`` ... of ``scenario`` with random valid start poses.
+def random_weather(seed: int, index: int, k: int) -> Environment:
+    """The random weather of variant ``k`` of scenario ``index`` (see the module docstring)."""
+    rng = np.random.default_rng([int(seed), int(index), int(k), 1])
+    wind, wind_from = rng.uniform(0.0, WIND_MAX), rng.uniform(0.0, 2 * math.pi)
+    current, current_to = rng.uniform(0.0, CURRENT_MAX), rng.uniform(0.0, 2 * math.pi)
+    # compass direction: x east, y north
+    return Environment(current=(float(current * math.sin(current_to)), float(current * math.cos(current_to))),
+                       wind=(float(wind), float(wind_from)), gusts=True,
+                       seed=int(rng.integers(0, 2**31)))
+
+
+def random_variants(scenario: Scenario, index: int, count: int, seed: int,
+                    weather: bool = False) -> list[Scenario]:
+    """``count`` variants ``<name>-r1`` ... of ``scenario`` with random valid start poses (and,
+    with ``weather``, random wind and current: :func:`random_weather`).
 
     Variant ``k`` draws from ``numpy.random.default_rng([seed, index, k])`` (see the module
     docstring); a draw whose pose is not clear is followed by the next draw.
@@ -238,6 +260,8 @@ def random_variants(scenario: Scenario, index: int, count: int, seed: int) -> li
             except (FieldError, ValueError):
                 continue
             if _hull_keeps_margin_from_boundary(variant):
+                if weather:
+                    variant = replace(variant, environment=random_weather(seed, index, k))
                 out.append(_scaled_time_limit(scenario, variant))
                 break
         else:
@@ -281,6 +305,7 @@ class Task:
     out_dir: str  # DIR/runs/<run>
     solver: object = "panoc"  # a solver name, or a (picklable) solver object
     timeout: float = DEFAULT_TIMEOUT_S
+    plant: str = "kinematic"  # one of PLANTS
 
 
 def _folder_name(name: str) -> str:
@@ -288,24 +313,30 @@ def _folder_name(name: str) -> str:
 
 
 def make_tasks(scenarios: Sequence[Scenario], out: str | Path, *, random: int = 0, seed: int = 0,
-               solver: object = "panoc", timeout: float = DEFAULT_TIMEOUT_S) -> list[Task]:
-    """The suite's tasks, in order: each scenario, then its ``random`` variants.
+               solver: object = "panoc", timeout: float = DEFAULT_TIMEOUT_S,
+               plant: str = "kinematic") -> list[Task]:
+    """The suite's tasks, in order: each scenario, then its ``random`` variants (with random
+    weather on a plant other than the kinematic one).
 
     Run names are unique (a repeated scenario name gets ``-2``, ``-3``, ...); each run writes
     into ``out/runs/<run>``.
     """
+    if plant not in PLANTS:
+        raise SuiteError(f"plant: must be one of {', '.join(PLANTS)}, got {plant!r}")
+    weather = plant != "kinematic"
     runs = Path(out).resolve() / "runs"
     tasks: list[Task] = []
     taken: set[str] = set()
     for i, sc in enumerate(scenarios):
-        for k, variant in enumerate([sc, *random_variants(sc, i, random, seed)] if random else [sc]):
+        variants = random_variants(sc, i, random, seed, weather=weather) if random else []
+        for k, variant in enumerate([sc, *variants]):
             name, n = _folder_name(variant.name), 2
             while name in taken:
                 name, n = f"{_folder_name(variant.name)}-{n}", n + 1
             taken.add(name)
             tasks.append(Task(index=len(tasks), run=name, source=str(sc.source), scenario=variant,
                               variant=k, seed=int(seed) if k else None, out_dir=str(runs / name),
-                              solver=solver, timeout=float(timeout)))
+                              solver=solver, timeout=float(timeout), plant=plant))
     return tasks
 
 
@@ -320,7 +351,15 @@ def _base_row(task: Task) -> dict:
             "start_heading_deg": math.degrees(float(psi)),
             "scenario": str(task.scenario.name),
             "solver": task.solver if isinstance(task.solver, str) else getattr(task.solver, "name", "?"),
-            "plant": "kinematic"}
+            "plant": task.plant, **_weather_columns(task.scenario.environment)}
+
+
+def _weather_columns(env: Environment | None) -> dict:
+    env = env if env is not None else Environment()
+    cx, cy = env.current
+    return {"wind_speed_mps": float(env.wind[0]), "wind_from_deg": math.degrees(float(env.wind[1])) % 360.0,
+            "current_mps": float(math.hypot(cx, cy)),
+            "current_to_deg": math.degrees(math.atan2(cx, cy)) % 360.0 if cx or cy else 0.0}
 
 
 def failed_row(task: Task, failure: str, wall_s: float | None = None, reason: str = "error") -> dict:
@@ -450,7 +489,7 @@ def run_one(task: Task) -> dict:
         out = Path(task.out_dir)
         out.mkdir(parents=True, exist_ok=True)
         _clear_run_dir(out)
-        result = simulate(task.scenario, solver=task.solver, plant="kinematic", progress=check_clock)
+        result = simulate(task.scenario, solver=task.solver, plant=task.plant, progress=check_clock)
         metrics = write_outputs(result, out)
         row = _base_row(task)
         row.update(_flatten_metrics(metrics))
@@ -746,7 +785,7 @@ class SuiteResult:
 def run_suite(scenarios: Sequence[Scenario], out: str | Path, *, errors: Sequence[tuple[str, str]] = (),
               random: int = 0, seed: int = 0, workers: int | None = None, client=None,
               solver: object = "panoc", timeout: float = DEFAULT_TIMEOUT_S,
-              progress: bool = False) -> SuiteResult:
+              progress: bool = False, plant: str = "kinematic") -> SuiteResult:
     """Run a suite and write its outputs into ``out``.
 
     ``errors`` (from :func:`collect`) become rows with status ``"error"`` after the runs.
@@ -754,7 +793,8 @@ def run_suite(scenarios: Sequence[Scenario], out: str | Path, *, errors: Sequenc
     ``workers`` local processes; it is not closed here.
     """
     t0 = time.perf_counter()
-    tasks = make_tasks(scenarios, out, random=random, seed=seed, solver=solver, timeout=timeout)
+    tasks = make_tasks(scenarios, out, random=random, seed=seed, solver=solver, timeout=timeout,
+                       plant=plant)
     rows = run_tasks(tasks, workers=workers, client=client, progress=progress)
     rows += [error_row(src, msg) for src, msg in errors]
     summary = summarize(rows)
