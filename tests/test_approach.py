@@ -106,6 +106,24 @@ def test_a_start_that_rounds_the_pier_head_docks_in_its_time():
         assert abs(plan.approach.turn) > math.radians(45)  # the real turn, not the stub's 0
 
 
+def test_a_larger_buffer_is_kept_where_the_harbor_allows_it_and_dropped_where_not(opposed):
+    from autoberth.approach import HULL_BUFFER, _checker
+
+    maps = route_maps(opposed.harbor, opposed.vessel)
+    base = plan_approach(opposed, opposed.harbor, maps, opposed.start)
+    roomy = plan_approach(opposed, opposed.harbor, maps, opposed.start, buffer=0.6)
+    check = _checker(opposed, opposed.harbor, 0.6)
+    ap = roomy.approach
+    assert check.clear(check.leg(ap.staging, np.asarray(opposed.goal.pose))) is None
+    assert check.clear(check.hull(ap.staging)) is None
+    # no candidate keeps 5 m in this harbor: the plan is the one with the MPC's own buffer
+    fallback = plan_approach(opposed, opposed.harbor, maps, opposed.start, buffer=5.0)
+    assert fallback.approach.key == base.approach.key
+    assert np.array_equal(fallback.approach.staging, base.approach.staging)
+    assert np.array_equal(fallback.path, base.path)
+    assert MpcConfig().approach_buffer == HULL_BUFFER
+
+
 @pytest.mark.parametrize("kind", ["bow", "stern"])
 def test_goal_approach_restricts_the_kind(opposed, kind):
     sc = replace(opposed, goal=replace(opposed.goal, approach=kind))

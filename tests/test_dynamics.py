@@ -11,7 +11,7 @@ import pytest
 import autoberth
 from autoberth import cli
 from autoberth.dynamics import Allocation, Boat
-from autoberth.mpc import DEFAULT_WEIGHTS, PLANT_ACCEL_SHARE, MpcConfig
+from autoberth.mpc import DEFAULT_WEIGHTS, PLANT_ACCEL_SHARE, PLANT_APPROACH_BUFFER, MpcConfig
 import autoberth.api
 from autoberth.plants import PLANTS, DynamicPlant, Setpoint, check_environment, make_plant
 from autoberth.plant_report import capability
@@ -298,6 +298,10 @@ def test_the_mpc_settings_for_the_plant_are_derived_from_the_vessel_model():
     assert slow.stop_decel[2] == pytest.approx(share * capability(heavy).accel_yaw)
     assert slow.stop_decel[2] < cfg.stop_decel[2]
     assert slow.full_weights()["acc_r"] > w["acc_r"] and slow.yaw_rate_max < cfg.yaw_rate_max
+    # a boat that lags its commands slows sooner near obstacles and at the berth
+    assert cfg.slow_zone == (base.slow_zone[0] + 0.5, base.slow_zone[1] / 2, base.slow_zone[2] / 2)
+    assert cfg.berthing == (base.berthing[0] / 2, base.berthing[1] / 2)
+    assert cfg.approach_buffer == PLANT_APPROACH_BUFFER > base.approach_buffer
 
 
 def test_dock_uses_the_settings_for_its_plant(monkeypatch):

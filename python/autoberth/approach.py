@@ -17,8 +17,10 @@ footprint is clear), then follows the leg: ahead (``bow``), astern (``stern``) o
 - the turn at the staging point, from the heading the path arrives with to the berth heading,
   sampled every 5 degrees, keeps the margin.
 
-"Keeps the margin" means ``harbor.safety_margin`` plus the MPC's ``HULL_BUFFER`` from every
-obstacle and inside the boundary;
+"Keeps the margin" means ``harbor.safety_margin`` plus a buffer from every obstacle and inside
+the boundary: the MPC's ``HULL_BUFFER``, or more for a boat that tracks its plan less closely
+(``MpcConfig.approach_buffer``: the dynamic boat drifts off it in wind and over a lossy bus),
+falling back to ``HULL_BUFFER`` when no candidate keeps the larger one;
 an obstacle the berth itself is closer to (its own pier, the boats beside a slip) is cleared by
 what the berth pose leaves it, less 2 cm. Candidates are ranked by the time they take (path at
 cruise speed, the leg at its slow speed, the turn at a gentle yaw rate); ``goal.approach``
@@ -107,12 +109,12 @@ def berth_requirements(scenario: Scenario, harbor: Harbor, buffer: float = 0.0
 class _Checker:
     """Real-hull clearance tests against one harbor."""
 
-    def __init__(self, scenario: Scenario, harbor: Harbor):
+    def __init__(self, scenario: Scenario, harbor: Harbor, buffer: float = HULL_BUFFER):
         self.v = scenario.vessel
         self.obstacles = [ShapelyPolygon(o) for o in harbor.obstacles]
         shapely.prepare(self.obstacles)
         self.boundary = ShapelyPolygon(harbor.boundary)
-        self.req, self.req_boundary = berth_requirements(scenario, harbor, HULL_BUFFER)
+        self.req, self.req_boundary = berth_requirements(scenario, harbor, buffer)
 
     def clear(self, shape) -> str | None:
         """None if ``shape`` keeps the required clearances, else what it comes too close to."""
@@ -139,8 +141,8 @@ class _Checker:
 
 
 @lru_cache(maxsize=32)
-def _checker(scenario: Scenario, harbor: Harbor) -> _Checker:
-    return _Checker(scenario, harbor)
+def _checker(scenario: Scenario, harbor: Harbor, buffer: float = HULL_BUFFER) -> _Checker:
+    return _Checker(scenario, harbor, buffer)
 
 
 def _wrap(a: float) -> float:
@@ -187,8 +189,8 @@ def route_maps(harbor: Harbor, vessel) -> tuple[planner.PaddedMap, ...]:
 
 
 def plan_approach(scenario: Scenario, harbor: Harbor, pmap, start_eta,
-                  exclude: Sequence[tuple[str, float]] = (), kinds: Sequence[str] | None = None
-                  ) -> ApproachPlan:
+                  exclude: Sequence[tuple[str, float]] = (), kinds: Sequence[str] | None = None,
+                  buffer: float = HULL_BUFFER) -> ApproachPlan:
     """The cheapest feasible approach from ``start_eta``, and the path to its staging point.
 
     Parameters
@@ -197,6 +199,8 @@ def plan_approach(scenario: Scenario, harbor: Harbor, pmap, start_eta,
         approach is feasible is used; see :func:`route_maps`).
     exclude : approach keys (``Approach.key``) not to use again (they got stuck).
     kinds : the kinds to try; default from ``goal.approach`` ("auto": all of them).
+    buffer : m beyond ``safety_margin`` the real hull keeps in the checks; when no candidate
+        keeps it, they are tried again with ``HULL_BUFFER`` (when that is smaller).
 
     Raises
     ------
@@ -205,10 +209,12 @@ def plan_approach(scenario: Scenario, harbor: Harbor, pmap, start_eta,
     """
     pmaps = list(pmap) if isinstance(pmap, (list, tuple)) else [pmap]
     rejected: list[str] = []
-    for m in pmaps:
-        plan = _plan_in(scenario, harbor, m, start_eta, exclude, kinds, rejected)
-        if plan is not None:
-            return plan
+    for b in [float(buffer)] + ([HULL_BUFFER] if buffer > HULL_BUFFER else []):
+        rejected.clear()  # the messages of the last (the most lenient) attempt
+        for m in pmaps:
+            plan = _plan_in(scenario, harbor, m, start_eta, exclude, kinds, rejected, b)
+            if plan is not None:
+                return plan
     goal = np.asarray(scenario.goal.pose, float)
     if scenario.goal.approach != "auto" and not exclude:
         why = "; ".join(rejected[:3]) + ("; ..." if len(rejected) > 3 else "")
@@ -229,12 +235,13 @@ def plan_approach(scenario: Scenario, harbor: Harbor, pmap, start_eta,
                         path, _length(path), math.inf, tuple(rejected))
 
 
-def _plan_in(scenario, harbor, pmap, start_eta, exclude, kinds, rejected) -> ApproachPlan | None:
+def _plan_in(scenario, harbor, pmap, start_eta, exclude, kinds, rejected,
+             buffer: float = HULL_BUFFER) -> ApproachPlan | None:
     """The cheapest feasible approach with the transit path planned in ``pmap``, or None."""
     v, goal = scenario.vessel, np.asarray(scenario.goal.pose, float)
     if kinds is None:
         kinds = KINDS if scenario.goal.approach == "auto" else (scenario.goal.approach,)
-    check = _checker(scenario, harbor)
+    check = _checker(scenario, harbor, float(buffer))
     start = np.asarray(start_eta, float)
     best: ApproachPlan | None = None
     excluded = set(exclude)

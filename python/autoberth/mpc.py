@@ -18,7 +18,7 @@ import numpy as np
 
 from . import geometry, planner
 from .ocp import NU, WEIGHT_NAMES, Formulation, Sizes
-from .approach import plan_approach, route_maps
+from .approach import HULL_BUFFER, plan_approach, route_maps
 from .problem import MpcMap, ProblemSpec, build_map, build_parameters, capped_bounds
 from .scenario import Harbor, Scenario, Traffic, Vessel
 from .solvers.base import SolveOutcome, Solver, Status
@@ -77,6 +77,10 @@ class MpcConfig:
     slow_zone: tuple[float, float, float] = (1.5, 0.5, 0.1)
     berthing: tuple[float, float] = (0.15, 0.05)
     approach_decel: float = 0.05  # m/s^2: the velocity reference brakes to a stop at this rate
+    # m beyond safety_margin the real hull keeps in the approach's checks (staging pose, leg,
+    # turn), when some candidate allows it (autoberth.approach): HULL_BUFFER for the kinematic
+    # plant, more for a boat that drifts off its plan
+    approach_buffer: float = HULL_BUFFER
     point_weight: float = 2.0  # Q_CTE per m^2 when the path window is one point (Targets.point)
     leg_psi_weight: float = 20.0  # Q_psi,k on an approach leg and in the turn at the staging point
     # The MPC's own bounds on |v| and |r| on top of the scenario's Vessel (a derived Vessel:
@@ -91,7 +95,7 @@ class MpcConfig:
                      "reach_margin", "replan_min_interval", "blocked_persist", "blocked_lookahead",
                      "stopped_speed", "drift_limit", "hold_retry", "turn_back_deg", "turned_back_deg",
                      "turn_back_timeout", "stuck_time", "stuck_distance", "max_stuck", "boxed_in_after",
-                     "approach_decel", "point_weight", "leg_psi_weight"):
+                     "approach_decel", "point_weight", "leg_psi_weight", "approach_buffer"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"MpcConfig.{name} must be a finite number >= 0, got {value!r}")
@@ -136,13 +140,21 @@ class MpcConfig:
         if name == "kinematic":
             return base
         d = plant_settings(vessel, base)
-        # a real boat lags its commands (the rig's tracking): near obstacles it gets half the
-        # slow zone's speed and braking rate, from 0.5 m farther out
+        # a real boat lags its commands (the rig's tracking, a shift through neutral): near
+        # obstacles it gets half the slow zone's speed and braking rate, from 0.5 m farther out,
+        # and half the berthing speed and its braking rate (it overshoots the berth otherwise);
+        # its approach keeps PLANT_APPROACH_BUFFER where the harbor leaves room
         d0, v0, a0 = base.slow_zone
+        b0, b1 = base.berthing
         return replace(base, weights={**base.weights, **d["weights"]}, stop_decel=d["stop_decel"],
                        sway_max=d["sway_max"], yaw_rate_max=d["yaw_rate_max"], plant=name,
-                       slow_zone=(d0 + 0.5, v0 / 2, a0 / 2))
+                       slow_zone=(d0 + 0.5, v0 / 2, a0 / 2), berthing=(b0 / 2, b1 / 2),
+                       approach_buffer=max(base.approach_buffer, PLANT_APPROACH_BUFFER))
 
+
+#: m beyond the margin the approach keeps on a dynamic boat where it can: its tracking error over
+#: a lossy bus in 8 m/s of wind reaches about 0.45 m at a staging turn
+PLANT_APPROACH_BUFFER = 0.6
 
 #: the share of the boat's measured acceleration (capability) the MPC plans with; the rest is
 #: the rig's, for wind, gusts, current and the pose correction
@@ -312,10 +324,11 @@ class PlanKeeper:
 
 
 def plan_route(scenario: Scenario, harbor: Harbor, start_eta, traffic: Sequence[Traffic] = (),
-               avoid: Sequence[int] = (), exclude: Sequence[tuple[str, float]] = ()) -> Route:
+               avoid: Sequence[int] = (), exclude: Sequence[tuple[str, float]] = (),
+               buffer: float = HULL_BUFFER) -> Route:
     """Plan a route from ``start_eta`` (x, y and, when given, the heading) to the berth: the
     cheapest feasible approach (:mod:`autoberth.approach`) not in ``exclude``, the vessels in
-    ``avoid`` as obstacles.
+    ``avoid`` as obstacles, checked with ``buffer`` where some candidate allows it.
 
     Raises ``planner.PlanningError`` (or ValueError) when there is no path.
     """
@@ -330,7 +343,7 @@ def plan_route(scenario: Scenario, harbor: Harbor, start_eta, traffic: Sequence[
     if start.size == 2:
         start = np.array([*start, scenario.start[2]])
     return Route.from_plan(plan_approach(scenario, harbor, route_maps(harbor, scenario.vessel), start[:3],
-                                         exclude=exclude), scenario)
+                                         exclude=exclude, buffer=buffer), scenario)
 
 
 class Controller:
@@ -354,7 +367,7 @@ class Controller:
         route = (Route.from_path(path, scenario) if path is not None
                  else Route.from_plan(plan_approach(scenario, scenario.harbor,
                                                     route_maps(scenario.harbor, scenario.vessel),
-                                                    scenario.start),
+                                                    scenario.start, buffer=self.config.approach_buffer),
                                       scenario))
         self.supervisor = Supervisor(scenario, self.config, route)
         v = scenario.vessel
@@ -384,7 +397,7 @@ class Controller:
             return
         try:
             route = plan_route(self.scenario, self.map.harbor, snap.eta, snap.traffic, request.avoid,
-                               request.exclude)
+                               request.exclude, buffer=self.config.approach_buffer)
             error = ""
         except (planner.PlanningError, ValueError) as exc:
             route, error = None, str(exc)
