@@ -91,6 +91,15 @@ def test_the_turn_at_the_staging_point_is_checked_from_the_heading_before_a_stub
     assert _arrival(path[:1], 0.3, back=6.25)[0] == 0.3  # no segment: the start heading
 
 
+def test_the_stub_into_a_staging_point_in_the_padding_is_cut():
+    from autoberth.approach import _without_stub
+
+    path = np.array([[12.0, 15.0], [51.65, 26.35], [51.75, 32.5], [50.95, 32.5]])
+    assert np.array_equal(_without_stub(path, 6.25), path[[0, 1, 3]])  # straight into the point
+    assert np.array_equal(_without_stub(path[:3], 6.0), path[:3])  # a last segment of 6.15 m stays
+    assert np.array_equal(_without_stub(path[2:], 6.25), path[2:])  # two points: nothing to cut
+
+
 def test_a_start_that_rounds_the_pier_head_docks_in_its_time():
     # from east of the T-pier's stem the path rounds the head's west end and comes down to the
     # berth; it used to arrive at the staging point "lined up" through a 13 cm stub, turn to the

@@ -260,6 +260,7 @@ def _plan_in(scenario, harbor, pmap, start_eta, exclude, kinds, rejected,
         except (planner.PlanningError, ValueError) as exc:
             rejected.append(f"{label}: {exc}")
             continue
+        path = _without_stub(path, v.length / 2)
         arrive, before = _arrival(path, start[2], v.length / 2)
         if not pmap.free.covers(Point(staging[:2])):
             # the path ends in the padding (snapped into it): the last stretch must clear the
@@ -286,6 +287,19 @@ def _plan_in(scenario, harbor, pmap, start_eta, exclude, kinds, rejected,
     if best is not None:
         return ApproachPlan(best.approach, best.path, best.s_stage, best.cost, tuple(rejected))
     return None
+
+
+def _without_stub(path: np.ndarray, shortest: float) -> np.ndarray:
+    """``path`` without the vertex before a last segment shorter than ``shortest`` m.
+
+    A staging point inside the planner's padding is reached through the nearest free point, a
+    few centimetres from it and at any angle: the stub that leaves would give the path's end a
+    heading the boat never sails (the targets look ahead along the path). The last stretch then
+    runs straight from the vertex before into the staging point; it is checked on the real hull
+    like any way into the padding."""
+    if len(path) >= 3 and float(np.hypot(*(path[-1] - path[-2]))) < shortest:
+        return np.vstack([path[:-2], path[-1:]])
+    return path
 
 
 def _arrival(path: np.ndarray, start_psi: float, back: float) -> tuple[float, np.ndarray]:
