@@ -260,9 +260,11 @@ def _plan_in(scenario, harbor, pmap, start_eta, exclude, kinds, rejected,
         except (planner.PlanningError, ValueError) as exc:
             rejected.append(f"{label}: {exc}")
             continue
-        path = _without_stub(path, v.length / 2)
+        in_padding = not pmap.free.covers(Point(staging[:2]))
+        if in_padding:  # the way in is checked on the real hull below, straight from the vertex before
+            path = _without_stub(path, v.length / 2)
         arrive, before = _arrival(path, start[2], v.length / 2)
-        if not pmap.free.covers(Point(staging[:2])):
+        if in_padding:
             # the path ends in the padding (snapped into it): the last stretch must clear the
             # real hull, sailed at the heading it arrives with
             a = (*before, arrive)
@@ -296,7 +298,8 @@ def _without_stub(path: np.ndarray, shortest: float) -> np.ndarray:
     few centimetres from it and at any angle: the stub that leaves would give the path's end a
     heading the boat never sails (the targets look ahead along the path). The last stretch then
     runs straight from the vertex before into the staging point; it is checked on the real hull
-    like any way into the padding."""
+    like any way into the padding (so this is only for a staging point in the padding: elsewhere
+    a short last segment may round a real corner)."""
     if len(path) >= 3 and float(np.hypot(*(path[-1] - path[-2]))) < shortest:
         return np.vstack([path[:-2], path[-1:]])
     return path
