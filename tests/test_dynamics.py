@@ -11,7 +11,8 @@ import pytest
 import autoberth
 from autoberth import cli
 from autoberth.dynamics import Allocation, Boat
-from autoberth.mpc import DEFAULT_WEIGHTS, PLANT_ACCEL_SHARE, PLANT_APPROACH_BUFFER, MpcConfig
+from autoberth.mpc import (DEFAULT_WEIGHTS, PLANT_ACCEL_SHARE, PLANT_APPROACH_BUFFER, PLANT_TRAFFIC_BUFFER,
+                           PLANT_TRAFFIC_LAG, MpcConfig)
 import autoberth.api
 from autoberth.plants import PLANTS, DynamicPlant, Setpoint, check_environment, make_plant
 from autoberth.plant_report import capability
@@ -302,6 +303,18 @@ def test_the_mpc_settings_for_the_plant_are_derived_from_the_vessel_model():
     assert cfg.slow_zone == (base.slow_zone[0] + 0.5, base.slow_zone[1] / 2, base.slow_zone[2] / 2)
     assert cfg.berthing == (base.berthing[0] / 2, base.berthing[1] / 2)
     assert cfg.approach_buffer == PLANT_APPROACH_BUFFER > base.approach_buffer
+    # it keeps farther from moving vessels (it dodges later than it plans), not from moored ones
+    from autoberth.problem import ProblemSpec
+    from autoberth.scenario import Traffic
+
+    spec, kin = ProblemSpec.of(sc, cfg), ProblemSpec.of(sc, base)
+    ferry = Traffic(center=(0.0, 0.0), velocity=(0.0, 1.0), semi_axes=(12.0, 4.0), heading=0.0)
+    fast = Traffic(center=(0.0, 0.0), velocity=(3.0, 0.0), semi_axes=(8.0, 3.0), heading=0.0)
+    moored = Traffic(center=(0.0, 0.0), velocity=(0.0, 0.0), semi_axes=(6.0, 2.2), heading=0.0)
+    assert spec.traffic_margin(ferry) == PLANT_TRAFFIC_BUFFER
+    assert spec.traffic_margin(fast) == pytest.approx(PLANT_TRAFFIC_LAG * 3.0)
+    assert spec.traffic_margin(moored) == 0.0
+    assert kin.traffic_margin(ferry) == kin.traffic_margin(fast) == 0.0
 
 
 def test_dock_uses_the_settings_for_its_plant(monkeypatch):

@@ -81,6 +81,11 @@ class MpcConfig:
     # turn), when some candidate allows it (autoberth.approach): HULL_BUFFER for the kinematic
     # plant, more for a boat that drifts off its plan
     approach_buffer: float = HULL_BUFFER
+    # m added to the padding a moving vessel's ellipse is inflated by in the MPC's terms, at
+    # least traffic_lag s of the vessel's travel: a boat that lags its commands (the dynamic
+    # plant) dodges later than it plans. Stopped and moored vessels get none.
+    traffic_buffer: float = 0.0
+    traffic_lag: float = 0.0
     point_weight: float = 2.0  # Q_CTE per m^2 when the path window is one point (Targets.point)
     leg_psi_weight: float = 20.0  # Q_psi,k on an approach leg and in the turn at the staging point
     # The MPC's own bounds on |v| and |r| on top of the scenario's Vessel (a derived Vessel:
@@ -95,7 +100,8 @@ class MpcConfig:
                      "reach_margin", "replan_min_interval", "blocked_persist", "blocked_lookahead",
                      "stopped_speed", "drift_limit", "hold_retry", "turn_back_deg", "turned_back_deg",
                      "turn_back_timeout", "stuck_time", "stuck_distance", "max_stuck", "boxed_in_after",
-                     "approach_decel", "point_weight", "leg_psi_weight", "approach_buffer"):
+                     "approach_decel", "point_weight", "leg_psi_weight", "approach_buffer",
+                     "traffic_buffer", "traffic_lag"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"MpcConfig.{name} must be a finite number >= 0, got {value!r}")
@@ -149,12 +155,17 @@ class MpcConfig:
         return replace(base, weights={**base.weights, **d["weights"]}, stop_decel=d["stop_decel"],
                        sway_max=d["sway_max"], yaw_rate_max=d["yaw_rate_max"], plant=name,
                        slow_zone=(d0 + 0.5, v0 / 2, a0 / 2), berthing=(b0 / 2, b1 / 2),
-                       approach_buffer=max(base.approach_buffer, PLANT_APPROACH_BUFFER))
+                       approach_buffer=max(base.approach_buffer, PLANT_APPROACH_BUFFER),
+                       traffic_buffer=max(base.traffic_buffer, PLANT_TRAFFIC_BUFFER),
+                       traffic_lag=max(base.traffic_lag, PLANT_TRAFFIC_LAG))
 
 
 #: m beyond the margin the approach keeps on a dynamic boat where it can: its tracking error over
 #: a lossy bus in 8 m/s of wind reaches about 0.45 m at a staging turn
 PLANT_APPROACH_BUFFER = 0.6
+#: m more the MPC keeps from moving vessels on a dynamic boat (MpcConfig.traffic_buffer)
+PLANT_TRAFFIC_BUFFER = 2.0
+PLANT_TRAFFIC_LAG = 1.5  # s: the dynamic boat's response (a shift through neutral, the thrust lag)
 
 #: the share of the boat's measured acceleration (capability) the MPC plans with; the rest is
 #: the rig's, for wind, gusts, current and the pose correction

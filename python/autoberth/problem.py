@@ -218,9 +218,21 @@ class ProblemSpec:
     ref_offset: float  # m, L/3
     hull_half: tuple[float, float]  # m, L/2 and B/2
     padding: float  # m, R + margin: ellipses are inflated by it
+    # a moving vessel (speed >= stopped_speed) is inflated by padding + max(traffic_buffer,
+    # traffic_lag * its speed) (MpcConfig; zero on the kinematic plant)
+    traffic_buffer: float
+    traffic_lag: float
+    stopped_speed: float
     reach: float  # m the boat can travel over one horizon, plus half a hull length
     reach_margin: float  # m beyond the reach that obstacles stay in their slots
     path_spacing: float  # m between the points of the path window
+
+    def traffic_margin(self, tr: Traffic) -> float:
+        """m beyond ``padding`` that the ellipse of vessel ``tr`` is inflated by."""
+        speed = math.hypot(*tr.velocity)
+        if speed < self.stopped_speed or not (self.traffic_buffer or self.traffic_lag):
+            return 0.0
+        return max(self.traffic_buffer, self.traffic_lag * speed)
 
     @classmethod
     def of(cls, scenario: Scenario, config) -> "ProblemSpec":
@@ -230,6 +242,8 @@ class ProblemSpec:
         return cls(layout=ParamLayout(s), nu_min=v.nu_min, nu_max=v.nu_max,
                    ref_offset=v.length / 3, hull_half=(v.length / 2, v.beam / 2),
                    padding=padding_of(scenario),
+                   traffic_buffer=config.traffic_buffer, traffic_lag=config.traffic_lag,
+                   stopped_speed=config.stopped_speed,
                    reach=max(abs(v.surge[0]), abs(v.surge[1])) * horizon_time + v.length / 2,
                    reach_margin=config.reach_margin,
                    path_spacing=max(lookahead * 1.5 / (s.n_path - 1), 0.5))
@@ -290,7 +304,7 @@ def moving_slots(snap: Snapshot, spec: ProblemSpec, sizes) -> np.ndarray:
     boat = eta[:2] + ks[:, None] * vel
     ranked = []
     for i, tr in enumerate(traffic):
-        a, b = inflated_axes(tuple(tr.semi_axes), spec.padding)
+        a, b = inflated_axes(tuple(tr.semi_axes), spec.padding + spec.traffic_margin(tr))
         centre = np.asarray(tr.center, float)  # a snapshot: the position now
         track = centre + ks[:, None] * np.asarray(tr.velocity)
         approach = float(np.min(np.linalg.norm(boat - track, axis=1))) - max(a, b)
