@@ -199,8 +199,8 @@ def cmd_dock(args) -> int:
         print(_bus_line(m["bus"]))
     if m.get("rig") and m.get("velocity_mismatch"):
         rms, env = m["velocity_mismatch"]["rms"], m["environment"]
-        print(f"plant: wind {env['wind_speed_mps']:g} m/s from {env['wind_from_deg']:.0f} deg, current "
-              f"({env['current_mps'][0]:g}, {env['current_mps'][1]:g}) m/s; command - actual velocity RMS "
+        print(f"plant: wind {env['wind_speed_mps']:.3g} m/s from {env['wind_from_deg']:.0f} deg, current "
+              f"({env['current_mps'][0]:.3g}, {env['current_mps'][1]:.3g}) m/s; command - actual velocity RMS "
               f"u {rms[0]:.3f} m/s, v {rms[1]:.3f} m/s, r {rms[2]:.3f} rad/s; rig saturated "
               f"{sum(m['rig']['saturated_ticks'].values())} of {m['rig']['ticks']} ticks")
     if m["collision"]:

@@ -286,7 +286,7 @@ def _plot_weather(ax, run: RunResult) -> None:
         d = np.array([-np.sin(frm), -np.cos(frm)])  # blowing towards
         ax.annotate("", xy=(x0 + size * d[0], y0 + size * d[1]), xytext=(x0, y0),
                     arrowprops=dict(arrowstyle="-|>", color="#6a3d9a", lw=2.0), zorder=7)
-        ax.text(x0, y0, f"wind {speed:g} m/s from {np.degrees(frm) % 360:.0f}°"
+        ax.text(x0, y0, f"wind {speed:.3g} m/s from {np.degrees(frm) % 360:.0f}°"
                         + (" gusts" if env.gusts else ""), fontsize=7, color="#6a3d9a", zorder=7,
                 ha="center", va="bottom")
     cur = np.asarray(env.current, float)
