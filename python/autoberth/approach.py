@@ -272,16 +272,16 @@ def _plan_in(scenario, harbor, pmap, start_eta, exclude, kinds, rejected,
             if why:
                 rejected.append(f"{label}: the way into the staging point comes too close to {why}")
                 continue
-        turn = _wrap(staging[2] - arrive)
-        why = check.turn(staging[:2], arrive, turn)
-        if why and abs(turn) > math.radians(30):  # the other way round
-            alt = turn - math.copysign(2 * math.pi, turn)
-            if check.turn(staging[:2], arrive, alt) is None:
-                turn, why = alt, None
+        turn, why = _turn_at(check, staging, arrive)
         if why:
             rejected.append(f"{label}: no room to turn at the staging point ({why})")
             continue
         length = _length(path)
+        if length < v.length and _turn_at(check, staging, start[2])[1]:
+            # a way in shorter than the hull: the boat does not turn round to follow it, it
+            # arrives about as it starts, and must have room to turn from there
+            rejected.append(f"{label}: no room to turn at the staging point from the start heading")
+            continue
         cost = length / v.cruise_speed + dist / _LEG_SPEED[kind] + abs(turn) / _TURN_RATE
         if best is None or cost < best.cost:
             full = np.vstack([path, goal[None, :2]])
@@ -289,6 +289,19 @@ def _plan_in(scenario, harbor, pmap, start_eta, exclude, kinds, rejected,
     if best is not None:
         return ApproachPlan(best.approach, best.path, best.s_stage, best.cost, tuple(rejected))
     return None
+
+
+def _turn_at(check: _Checker, staging: np.ndarray, psi_from: float) -> tuple[float, str | None]:
+    """The turn on the spot at ``staging`` from ``psi_from`` to its heading, the short way round
+    or, if that has no room (and the turn is over 30 degrees), the long way; and None, or what
+    the hull comes too close to both ways."""
+    turn = _wrap(staging[2] - psi_from)
+    why = check.turn(staging[:2], psi_from, turn)
+    if why and abs(turn) > math.radians(30):  # the other way round
+        alt = turn - math.copysign(2 * math.pi, turn)
+        if check.turn(staging[:2], psi_from, alt) is None:
+            return alt, None
+    return turn, why
 
 
 def _without_stub(path: np.ndarray, shortest: float) -> np.ndarray:
