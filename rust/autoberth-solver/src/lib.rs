@@ -10,6 +10,7 @@
 //!   process-wide lock;
 //! - any Rust panic is caught and raised as RuntimeError.
 
+use std::cell::RefCell;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
@@ -115,6 +116,44 @@ impl Backend {
                     Err(SolverError::NotFiniteComputation("gradient is not finite"))
                 }
             }
+        }
+    }
+}
+
+/// The native backend's cost closure evaluates the gradient too (one forward rollout and one
+/// adjoint sweep cost about 1.2 cost evaluations) and keeps it here with its point: PANOC asks
+/// for the cost and then the gradient at every line-search candidate, and at the first iterate,
+/// so the second call is a copy. The cost is the one `native::cost_and_gradient` returns, which
+/// is bit for bit `native::cost`.
+struct Memo {
+    z: [f64; NZ],
+    g: [f64; NZ],
+    valid: bool,
+}
+
+impl Memo {
+    fn new() -> Self {
+        Memo { z: [0.0; NZ], g: [0.0; NZ], valid: false }
+    }
+
+    fn cost(&mut self, u: &[f64], p: &[f64], c: &mut f64) -> Result<(), SolverError> {
+        *c = native::cost_and_gradient(u, p, &mut self.g);
+        self.z.copy_from_slice(u);
+        self.valid = c.is_finite();
+        if self.valid {
+            Ok(())
+        } else {
+            Err(SolverError::NotFiniteComputation("cost is not finite"))
+        }
+    }
+
+    /// Copies the kept gradient into g when it was evaluated at u and is finite.
+    fn gradient(&self, u: &[f64], g: &mut [f64]) -> bool {
+        if self.valid && self.z[..] == *u && self.g.iter().all(|x| x.is_finite()) {
+            g.copy_from_slice(&self.g);
+            true
+        } else {
+            false
         }
     }
 }
@@ -294,8 +333,15 @@ impl Solver {
                 let lo = vec![0.0; NZ];
                 let hi = vec![1.0; NZ];
                 let bounds = Rectangle::new(Some(&lo), Some(&hi));
-                let f = |u: &[f64], c: &mut f64| backend.cost(u, &p, c);
-                let df = |u: &[f64], g: &mut [f64]| backend.grad(u, &p, g);
+                let memo = RefCell::new(Memo::new());
+                let f = |u: &[f64], c: &mut f64| match backend {
+                    Backend::Native => memo.borrow_mut().cost(u, &p, c),
+                    Backend::Casadi => backend.cost(u, &p, c),
+                };
+                let df = |u: &[f64], g: &mut [f64]| match backend {
+                    Backend::Native if memo.borrow().gradient(u, g) => Ok(()),
+                    _ => backend.grad(u, &p, g),
+                };
                 let problem = Problem::new(&bounds, df, f);
                 let t0 = Instant::now();
                 let mut opt = PANOCOptimizer::new(problem, cache)

@@ -543,12 +543,17 @@ fn state_cost(pr: &Params, eta: &[f64; 3], (s, c): (f64, f64), k: usize, g: Opti
     let dpsi = eta[2] - pr.p[OFF_ETA_F + 2];
     let j_psi = if w_psi != 0.0 { w_psi * 2.0 * (1.0 - dpsi.cos()) } else { 0.0 };
     match g {
+        // the terms are summed in the same order in both arms, so `cost` and
+        // `cost_and_gradient` return the same number, bit for bit
         None => {
-            let mut j = cross_track(pr, pts[1], pr.w[W_CTE], None);
-            for q in pts {
+            let mut j = hull_cost(pr, &live, eta, (s, c), None) + j_psi;
+            for (i, q) in pts.into_iter().enumerate() {
+                if i == 1 {
+                    j += cross_track(pr, q, pr.w[W_CTE], None);
+                }
                 j += point_cost(pr, &live, q, t, None);
             }
-            j + hull_cost(pr, &live, eta, (s, c), None) + j_psi
+            j
         }
         Some(g) => {
             if w_psi != 0.0 {
