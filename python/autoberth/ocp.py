@@ -563,12 +563,14 @@ class Formulation:
         if p.size != self.layout.size:
             raise ValueError(f"rollout: parameter vector needs {self.layout.size} numbers, "
                              f"got {p.size}")
-        eta = np.asarray(p[self.layout["eta0"]], dtype=float)
-        out = [eta]
-        for nu in u:
-            eta = np.asarray(self.step(eta, nu)).ravel()
-            out.append(eta)
-        return np.array(out)
+        eta0 = np.asarray(p[self.layout["eta0"]], dtype=float)
+        etas = np.asarray(self._rollout_function(eta0, u.T))  # (3, N): eta_1 .. eta_N
+        return np.vstack([eta0, etas.T])
+
+    @cached_property
+    def _rollout_function(self) -> cs.Function:
+        """``step`` accumulated over the horizon: one call for the N poses of a plan."""
+        return self.step.mapaccum("rollout", self.sizes.horizon)
 
     @cached_property
     def cost_function(self) -> cs.Function:

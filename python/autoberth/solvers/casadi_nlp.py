@@ -79,7 +79,6 @@ import shlex
 import subprocess
 import tempfile
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import casadi as cs
@@ -238,9 +237,14 @@ class _CasadiBaseline:
         except Exception:  # noqa: BLE001 - judging must not crash a solve either
             return float("nan")
 
-    def _outcome(self, nu, p, status, iterations, solve_ms, cpu_ms) -> SolveOutcome:
+    def _outcome(self, nu, p, status, iterations, solve_ms, cpu_ms, objective=None) -> SolveOutcome:
+        """The outcome; its cost is the NLP's own objective at the solution when given and
+        finite (multiple shooting: the single-shooting cost at states that satisfy the
+        dynamics to the solver's tolerance), else the plan judged by the cost function. The
+        bench judges every plan itself, outside the timed call."""
         nu = np.asarray(nu, dtype=float).reshape(self.sizes.horizon, NU)
-        return SolveOutcome(nu=nu, cost=self._cost(nu, p), status=status,
+        cost = float(objective) if objective is not None and np.isfinite(objective) else self._cost(nu, p)
+        return SolveOutcome(nu=nu, cost=cost, status=status,
                             iterations=int(iterations), solve_ms=float(solve_ms),
                             cpu_ms=float(cpu_ms))
 
@@ -362,7 +366,8 @@ class _WarmIpopt(_CasadiBaseline):
             self._last_nu = nu
         else:
             self.reset()
-        return self._outcome(nu, p, status, stats.get("iter_count", 0), wall, cpu)
+        objective = float(res["f"]) if status is Status.CONVERGED else None
+        return self._outcome(nu, p, status, stats.get("iter_count", 0), wall, cpu, objective)
 
 
 # ------------------------------------------------------------------------------------------
@@ -542,7 +547,9 @@ class FatropMultipleShooting(_CasadiBaseline):
         nu = np.clip(self.tx.plan(res["x"]), lo, hi)
         if not np.all(np.isfinite(nu)):
             return self._outcome(nu0, p, Status.ERROR, stats.get("iter_count", 0), wall, cpu)
-        return self._outcome(nu, p, _fatrop_status(stats), stats.get("iter_count", 0), wall, cpu)
+        status = _fatrop_status(stats)
+        objective = float(res["f"]) if status is Status.CONVERGED else None
+        return self._outcome(nu, p, status, stats.get("iter_count", 0), wall, cpu, objective)
 
 
 # ------------------------------------------------------------------------------------------
@@ -565,7 +572,7 @@ class SlotSized:
     the parameter vector is repacked into a layout with the live rows only (counts rounded up to
     powers of two, so that a handful of NLPs serve a whole run) and solved by the baseline built
     for that layout, from the same ``ocp`` pieces. Off rows contribute exactly zero, so both
-    layouts have the same cost; the outcome's cost is judged on the full layout.
+    layouts have the same cost, and the outcome's cost is the sized NLP's.
 
     The multipliers do not depend on the slot counts (the constraints are the dynamics and the
     box), so a dual warm start carries over when the size changes between steps.
@@ -576,7 +583,6 @@ class SlotSized:
         self.name = cls.name
         self.form = Formulation(Sizes() if sizes is None else sizes)
         self.sizes, self.layout = self.form.sizes, self.form.layout
-        self._judge = self.form.cost_function
         self._solvers: dict[Sizes, _CasadiBaseline] = {}
         self._last: _CasadiBaseline | None = None
         self.build_s: dict[str, float] = {}  # construction time per size tag
@@ -619,12 +625,8 @@ class SlotSized:
         if last is not None and last is not solver and hasattr(last, "_lam_x"):
             solver._lam_x, solver._lam_g, solver._last_nu = last._lam_x, last._lam_g, last._last_nu
         self._last = solver
-        out = solver.solve(small, nu_warm)
-        try:
-            cost = float(self._judge(np.asarray(out.nu, float).ravel(), p))
-        except Exception:  # noqa: BLE001 - judging must not crash a solve
-            cost = float("nan")
-        return replace(out, cost=cost)
+        # off rows contribute exactly zero, so the sized NLP's cost is the full layout's
+        return solver.solve(small, nu_warm)
 
     @property
     def last_stats(self) -> dict:
