@@ -1,9 +1,10 @@
 """Paired solver benchmark: the same problems, the same warm starts, one common judge.
 
-The closed loop is driven by PANOC (reproducible: no clock cap). At every step the exact
-parameter vector and warm start that PANOC got are handed to every other solver; each solution
-is judged by the one CasADi cost function and its largest bound violation. Every solver is
-timed the same way: the whole call from Python (checks, scaling, repacking included), with the
+The closed loop is driven by PANOC (reproducible: no clock cap). The exact parameter vector
+and warm start that PANOC got at every step are kept and handed to every other solver, one
+solver per pass over the kept steps (no solver runs between another's calls); each solution is
+judged by the one CasADi cost function and its largest bound violation. Every solver is timed
+the same way: the whole call from Python (checks, scaling, repacking included), with the
 solver's own internal time recorded beside it. Ratios are taken pair by pair (same step).
 
 Rows:
@@ -125,25 +126,43 @@ def _stats(x) -> dict:
 
 
 def paired_run(scenario, solvers: dict, form: Formulation, progress=None) -> tuple[list[dict], dict]:
-    """Drive the loop with PANOC; solve each step's problem with every solver. Returns records."""
+    """Drive the loop with PANOC, keeping every step's problem (parameters and warm start); then
+    solve the kept problems with every other solver, one solver per pass. Returns records.
+
+    One pass per solver: a controller runs one solver, so none is timed with another's code
+    and data evicted from the caches between its calls (interleaved, every solver ran slower:
+    PANOC's median was 0.81 ms against 0.65 ms alone, IPOPT-MS's 16 ms against about 9).
+    PANOC is timed inside the closed loop, with the supervisor's work between its calls; the
+    others back to back, which can only favour them."""
     judge = form.cost_function
     layout = form.layout
-    records: list[dict] = []
     timed = {name: _Timed(s) for name, s in solvers.items()}
+    problems: list[tuple[np.ndarray, np.ndarray]] = []
+    outcomes: list[dict] = []
 
     def on_step(k, eta, res):
-        p, warm = res.params, res.warm
+        problems.append((np.array(res.params, float), np.array(res.warm, float)))
+        outcomes.append({DRIVER: (res.outcome, timed[DRIVER].last_call_ms)})
+        if progress:
+            progress()
+
+    run = simulate(scenario, config=MpcConfig(sizes=form.sizes), solver=timed[DRIVER], on_step=on_step)
+    for name, solver in timed.items():
+        if name == DRIVER:
+            continue
+        for (p, warm), out in zip(problems, outcomes):
+            out[name] = (solver.solve(p, warm), solver.last_call_ms)
+            if progress:
+                progress()
+    records: list[dict] = []
+    for k, ((p, _), outs) in enumerate(zip(problems, outcomes)):
         lo, hi = p[layout["nu_min"]], p[layout["nu_max"]]
         rec = {"scenario": scenario.name, "step": k, "t": k * form.sizes.dt, "solvers": {}}
-        outcomes = {DRIVER: res.outcome}
-        for name, solver in timed.items():
-            if name != DRIVER:
-                outcomes[name] = solver.solve(p, warm)
-        for name, out in outcomes.items():
+        for name, (out, wall_ms) in outs.items():
             nu = np.asarray(out.nu, float)
             cost = float(judge(nu.ravel(), p)) if np.all(np.isfinite(nu)) else float("nan")
             rec["solvers"][name] = {
-                "wall_ms": timed[name].last_call_ms,  # the whole call from Python
+                "wall_ms": wall_ms,  # the whole call from Python
                 "internal_ms": float(out.solve_ms),  # the solver's own clock
                 "cpu_ms": None if out.cpu_ms is None else float(out.cpu_ms),
                 "iterations": int(out.iterations), "status": str(out.status),
@@ -151,10 +170,6 @@ def paired_run(scenario, solvers: dict, form: Formulation, progress=None) -> tup
                 "bound_violation": _violation(nu, lo, hi),
             }
         records.append(rec)
-        if progress:
-            progress()
-
-    run = simulate(scenario, config=MpcConfig(sizes=form.sizes), solver=timed[DRIVER], on_step=on_step)
     return records, compute_metrics(run)
 
 
@@ -380,7 +395,7 @@ def run_bench(scenarios, solver_names, horizons=(40,), out: Path = Path("bench-o
         for sc in scenarios:
             solvers = {n: _solver(n, sizes) for n in names}
             steps = int(np.ceil(sc.goal.time_limit / sizes.dt))
-            task = bar.add_task(f"paired {sc.name}", total=steps)
+            task = bar.add_task(f"paired {sc.name}", total=steps * len(names))
             recs, metrics = paired_run(sc, solvers, form, progress=lambda: bar.advance(task))
             bar.update(task, completed=steps)
             # NLP construction time per size (each scenario builds its own, on first use during
