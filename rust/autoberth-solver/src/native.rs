@@ -24,6 +24,33 @@ const TAU: [f64; 4] = [0.0, 0.5 * DT, 0.5 * DT, DT];
 const PRUNE_MARGIN: f64 = 1e-6;
 const RK_W: [f64; 4] = [1.0, 2.0, 2.0, 1.0];
 
+/// Indices (ascending) of the slots or rows that are switched on, so that the loops over them
+/// touch only those: scanning the on-flags of 16 + 8 + 4 slots at every point was most of the
+/// time of a point's terms. Ascending order keeps the sums in the order of the full loops.
+#[derive(Clone, Copy)]
+struct Index<const M: usize> {
+    idx: [usize; M],
+    n: usize,
+}
+
+impl<const M: usize> Index<M> {
+    fn of(on: &[bool; M]) -> Self {
+        let mut out = Index { idx: [0; M], n: 0 };
+        for (i, &b) in on.iter().enumerate() {
+            if b {
+                out.idx[out.n] = i;
+                out.n += 1;
+            }
+        }
+        out
+    }
+
+    #[inline]
+    fn iter(&self) -> std::iter::Copied<std::slice::Iter<'_, usize>> {
+        self.idx[..self.n].iter().copied()
+    }
+}
+
 /// Per-call data decoded once from p.
 struct Params<'a> {
     p: &'a [f64],
@@ -40,6 +67,12 @@ struct Params<'a> {
     // the circle padding beyond the half-spaces; hull terms: the grown rectangle's half-diagonal)
     static_reach: [f64; N_STATIC],
     boundary_on: [bool; N_BOUNDARY],
+    // the same flags as index lists (`index`, after `prune`); boundary_hull: the rows on whose
+    // `hull_on` is set too
+    statics: Index<N_STATIC>,
+    boundaries: Index<N_BOUNDARY>,
+    boundary_hull: Index<N_BOUNDARY>,
+    movings: Index<N_MOVING>,
     // path segments: start, direction, 1 / (|seg|^2 + eps)
     seg: [[f64; 5]; N_PATH - 1],
 }
@@ -75,7 +108,7 @@ impl<'a> Params<'a> {
             let (sx, sy) = (p[OFF_PATH + 2 * j + 2] - s0x, p[OFF_PATH + 2 * j + 3] - s0y);
             seg[j] = [s0x, s0y, sx, sy, 1.0 / (sx * sx + sy * sy + EPS_SEG)];
         }
-        Params {
+        let mut pr = Params {
             p,
             seg,
             lo,
@@ -88,7 +121,25 @@ impl<'a> Params<'a> {
             static_on,
             static_reach: [f64::INFINITY; N_STATIC],
             boundary_on,
+            statics: Index::of(&[false; N_STATIC]),
+            boundaries: Index::of(&[false; N_BOUNDARY]),
+            boundary_hull: Index::of(&[false; N_BOUNDARY]),
+            movings: Index::of(&[false; N_MOVING]),
+        };
+        pr.reindex();
+        pr
+    }
+
+    /// The index lists of the current on-flags.
+    fn reindex(&mut self) {
+        self.statics = Index::of(&self.static_on);
+        self.boundaries = Index::of(&self.boundary_on);
+        self.movings = Index::of(&self.mov_on);
+        let mut hull = [false; N_BOUNDARY];
+        for m in self.boundaries.iter() {
+            hull[m] = self.p[OFF_BOUNDARY + m * BOUNDARY_WIDTH + BOUNDARY_HULL_ON] != 0.0;
         }
+        self.boundary_hull = Index::of(&hull);
     }
 
     /// Switch off, for this call, every term that no reference point of the rollout can reach,
@@ -162,27 +213,26 @@ impl<'a> Params<'a> {
                 }
             }
         }
+        self.reindex();
     }
 
     /// The static slots whose terms can be non-zero at a stage whose hull centre is `eta`: a
     /// slot is skipped when the centre lies farther than the slot's reach outside one of its
     /// half-spaces (every term is then exactly zero, so skipping it changes nothing, bit for bit).
     #[inline]
-    fn live_at(&self, eta: &[f64; 3]) -> [bool; N_STATIC] {
-        let mut live = self.static_on;
-        for n in 0..N_STATIC {
-            if !live[n] {
-                continue;
-            }
+    fn live_at(&self, eta: &[f64; 3]) -> Index<N_STATIC> {
+        let mut live = Index { idx: [0; N_STATIC], n: 0 };
+        'slots: for n in self.statics.iter() {
             let s = &self.p[OFF_STATIC + n * STATIC_WIDTH..OFF_STATIC + (n + 1) * STATIC_WIDTH];
             for m in 0..HALFSPACES_PER_OBSTACLE {
                 let o = STATIC_HALFSPACES + m * HALFSPACE_WIDTH;
                 let out = s[o + HALFSPACE_NORMAL] * eta[0] + s[o + HALFSPACE_NORMAL + 1] * eta[1] - s[o + HALFSPACE_OFFSET];
                 if out > self.static_reach[n] {
-                    live[n] = false;
-                    break;
+                    continue 'slots;
                 }
             }
+            live.idx[live.n] = n;
+            live.n += 1;
         }
         live
     }
@@ -273,7 +323,7 @@ fn control_cost(pr: &Params, nu: &[f64; 3], prev: &[f64; 3], grad: Option<(&mut 
 
 /// Obstacle, boundary and moving terms at point q at time t; adds dJ/dq into g.
 #[inline]
-fn point_cost(pr: &Params, live: &[bool; N_STATIC], q: [f64; 2], t: f64, g: Option<&mut [f64; 2]>) -> f64 {
+fn point_cost(pr: &Params, live: &Index<N_STATIC>, q: [f64; 2], t: f64, g: Option<&mut [f64; 2]>) -> f64 {
     let p = pr.p;
     let w = pr.w;
     let mut gx = 0.0;
@@ -281,10 +331,7 @@ fn point_cost(pr: &Params, live: &[bool; N_STATIC], q: [f64; 2], t: f64, g: Opti
     let want = g.is_some();
     // boundary: sum_m [-h_m]_+^2, h = b - a.q
     let mut jb = 0.0;
-    for m in 0..N_BOUNDARY {
-        if !pr.boundary_on[m] {
-            continue;
-        }
+    for m in pr.boundaries.iter() {
         let row = &p[OFF_BOUNDARY + m * BOUNDARY_WIDTH..];
         let (ax, ay) = (row[BOUNDARY_NORMAL], row[BOUNDARY_NORMAL + 1]);
         let v = ax * q[0] + ay * q[1] - row[BOUNDARY_OFFSET]; // -h
@@ -299,10 +346,7 @@ fn point_cost(pr: &Params, live: &[bool; N_STATIC], q: [f64; 2], t: f64, g: Opti
     }
     // static polygons: scale * prod_m [h_m]_+^2, zero unless q is inside every half-space
     let mut jo = 0.0;
-    'slots: for n in 0..N_STATIC {
-        if !live[n] {
-            continue;
-        }
+    'slots: for n in live.iter() {
         let s = &p[OFF_STATIC + n * STATIC_WIDTH..OFF_STATIC + (n + 1) * STATIC_WIDTH];
         // half-space m: normal at s[hs(m) + HALFSPACE_NORMAL..], offset at s[hs(m) + HALFSPACE_OFFSET]
         let hs = |m: usize| STATIC_HALFSPACES + m * HALFSPACE_WIDTH;
@@ -341,10 +385,7 @@ fn point_cost(pr: &Params, live: &[bool; N_STATIC], q: [f64; 2], t: f64, g: Opti
     }
     // moving ellipses: [1 - (along/a)^2 - (across/b)^2]_+^2 around the predicted centre
     let mut jd = 0.0;
-    for n in 0..N_MOVING {
-        if !pr.mov_on[n] {
-            continue;
-        }
+    for n in pr.movings.iter() {
         let s = &p[OFF_MOVING + n * MOVING_WIDTH..];
         let [c, sn, ia2, ib2] = pr.mov_trig[n];
         let dx = q[0] - (s[MOVING_CENTER] + t * s[MOVING_VELOCITY]);
@@ -411,7 +452,7 @@ fn polygon_term(s: &[f64], q: [f64; 2], scale: f64, weight: f64, g: &mut [f64; 2
 /// rectangle grown by the margin (body frame), every corner inside the boundary rows that have
 /// `hull_on`. Adds dJ/d eta into g when given. `(s, c)` is `eta[2].sin_cos()`.
 #[inline]
-fn hull_cost(pr: &Params, live: &[bool; N_STATIC], eta: &[f64; 3], (sn, c): (f64, f64), g: Option<&mut [f64; 3]>) -> f64 {
+fn hull_cost(pr: &Params, live: &Index<N_STATIC>, eta: &[f64; 3], (sn, c): (f64, f64), g: Option<&mut [f64; 3]>) -> f64 {
     let p = pr.p;
     let wh = pr.w[W_HULL];
     let want = g.is_some();
@@ -426,10 +467,7 @@ fn hull_cost(pr: &Params, live: &[bool; N_STATIC], eta: &[f64; 3], (sn, c): (f64
     let mut j = 0.0;
     let mut gq = [[0.0; 2]; 4]; // dJ/d corner
     let mut ge = [0.0; 3]; // dJ/d eta from the vertex terms
-    for n in 0..N_STATIC {
-        if !live[n] {
-            continue;
-        }
+    for n in live.iter() {
         let s = &p[OFF_STATIC + n * STATIC_WIDTH..OFF_STATIC + (n + 1) * STATIC_WIDTH];
         let on = s[STATIC_ON];
         let k_c = s[STATIC_CORNER_SCALE];
@@ -465,15 +503,9 @@ fn hull_cost(pr: &Params, live: &[bool; N_STATIC], eta: &[f64; 3], (sn, c): (f64
             }
         }
     }
-    for m in 0..N_BOUNDARY {
-        if !pr.boundary_on[m] {
-            continue;
-        }
+    for m in pr.boundary_hull.iter() {
         let row = &p[OFF_BOUNDARY + m * BOUNDARY_WIDTH..];
         let on = row[BOUNDARY_HULL_ON];
-        if on == 0.0 {
-            continue;
-        }
         let (ax, ay) = (row[BOUNDARY_NORMAL], row[BOUNDARY_NORMAL + 1]);
         let b = row[BOUNDARY_OFFSET] + row[BOUNDARY_CORNER_PAD];
         for i in 0..4 {
