@@ -41,6 +41,9 @@ class SolveResult:
     """The result of one solve (read-only)."""
 
     @property
+    def nu(self) -> NDArray[np.float64]:
+        """The plan in physical units, nu_min + (nu_max - nu_min) z, flat (3N)."""
+    @property
     def z(self) -> NDArray[np.float64]:
         """Scaled decision vector in [0, 1]^(3N): the best iterate found (the warm start on error)."""
     @property
@@ -94,6 +97,9 @@ class Solver:
     def max_duration_ms(self) -> float | None: ...
     def solve(self, params: NDArray[np.float64], z0: NDArray[np.float64]) -> SolveResult:
         """Solve from the warm start ``z0`` (clipped into [0, 1]); the GIL is released."""
+    def solve_plan(self, params: NDArray[np.float64], nu_warm: NDArray[np.float64]) -> SolveResult:
+        """Solve from the warm start plan ``nu_warm`` (physical units, flat 3N), scaled to z
+        here; ValueError unless nu_min < nu_max in every component."""
     def cost(self, z: NDArray[np.float64], params: NDArray[np.float64]) -> float:
         """J(z, p); NaN if the evaluation failed."""
     def gradient(self, z: NDArray[np.float64], params: NDArray[np.float64]) -> NDArray[np.float64]:

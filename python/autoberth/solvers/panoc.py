@@ -126,15 +126,12 @@ class PanocSolver:
         settings = replace(settings or PanocSettings(), **overrides)
         self.settings = settings
         self._solver = compiled_solver(backend, settings)
+        n = self.form.sizes.horizon
+        self._plan_shapes = ((n, NU), (n * NU,))
 
     def _z(self, nu: np.ndarray, p: np.ndarray) -> np.ndarray:
         """z of a plan; p and nu come through ``_check``, so they are not checked again."""
         return self.form.scale_checked(nu, p)
-
-    def _nu(self, z: np.ndarray, p: np.ndarray) -> np.ndarray:
-        lay = self.form.layout
-        lo, hi = p[lay["nu_min"]], p[lay["nu_max"]]
-        return (lo + (hi - lo) * np.asarray(z).reshape(-1, NU))
 
     def _check(self, p, nu) -> tuple[np.ndarray, np.ndarray]:
         """Validate p (layout shape, finite, nu_min < nu_max) and a plan ((N, 3) or flat 3N,
@@ -150,13 +147,21 @@ class PanocSolver:
         return p, check_plan(nu, self.form.sizes.horizon, self.name, "warm start")
 
     def solve(self, p: np.ndarray, nu_warm: np.ndarray) -> SolveOutcome:
-        """One solve from ``nu_warm``; ValueError for bad input (see ``_check``)."""
-        p, nu_warm = self._check(p, nu_warm)
-        z0 = np.ascontiguousarray(self._z(nu_warm, p))
+        """One solve from ``nu_warm``; ValueError for bad input (see ``_check``).
+
+        The extension checks, scales and unscales (one crossing into Rust per call); only when
+        it refuses the input does ``_check`` run, to name what is wrong, or to convert an input
+        that is valid but not a float64 vector."""
         c0 = time.process_time()
-        r = self._solver.solve(p, z0)
+        try:
+            if getattr(nu_warm, "shape", None) not in self._plan_shapes:
+                raise ValueError  # (3, N) would ravel to the right length
+            r = self._solver.solve_plan(p, np.ravel(nu_warm))
+        except (TypeError, ValueError):
+            p, nu_warm = self._check(p, nu_warm)  # raises ValueError naming the problem
+            r = self._solver.solve_plan(p, np.ascontiguousarray(nu_warm.ravel()))
         cpu = (time.process_time() - c0) * 1000.0
-        return SolveOutcome(nu=self._nu(r.z, p), cost=float(r.cost), status=r.status,
+        return SolveOutcome(nu=r.nu.reshape(-1, NU), cost=float(r.cost), status=r.status,
                             iterations=int(r.iterations), solve_ms=float(r.solve_time_ms), cpu_ms=cpu)
 
     def time_evaluations(self, nu: np.ndarray, p: np.ndarray, repeats: int = 1000) -> tuple[float, float]:

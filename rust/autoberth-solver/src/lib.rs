@@ -192,6 +192,8 @@ fn guarded<T>(what: &str, f: impl FnOnce() -> T) -> PyResult<T> {
 pub struct SolveResult {
     /// Scaled decision vector z in [0, 1]^(3N) (the best iterate found).
     z: Py<PyArray1<f64>>,
+    /// The same plan in physical units, nu = nu_min + (nu_max - nu_min) z, flat (3N).
+    nu: Py<PyArray1<f64>>,
     /// Cost at z (NaN when the solver failed).
     cost: f64,
     /// A value of `autoberth.solvers.Status` (strings emitted into the layout file).
@@ -315,81 +317,34 @@ impl Solver {
         z0: PyReadonlyArray1<'py, f64>,
     ) -> PyResult<SolveResult> {
         let p = as_slice("params", &params)?.to_vec();
-        let mut z = as_slice("z0", &z0)?.to_vec();
+        let z = as_slice("z0", &z0)?.to_vec();
         check_vector("params", &p, NP)?;
         check_vector("z0", &z, NZ)?;
-        for zi in z.iter_mut() {
-            *zi = zi.clamp(0.0, 1.0);
-        }
-        let z_start = z.clone();
-        let tolerance = self.tolerance;
-        let max_iter = self.max_iterations;
-        let max_duration = self.max_duration;
-        let cache = &mut self.cache;
-        let backend = self.backend;
-        let outcome = py.detach(|| {
-            guarded("PANOC solve", move || {
-                let _g = if backend == Backend::Casadi { Some(lock()) } else { None };
-                let lo = vec![0.0; NZ];
-                let hi = vec![1.0; NZ];
-                let bounds = Rectangle::new(Some(&lo), Some(&hi));
-                let memo = RefCell::new(Memo::new());
-                let f = |u: &[f64], c: &mut f64| match backend {
-                    Backend::Native => memo.borrow_mut().cost(u, &p, c),
-                    Backend::Casadi => backend.cost(u, &p, c),
-                };
-                let df = |u: &[f64], g: &mut [f64]| match backend {
-                    Backend::Native if memo.borrow().gradient(u, g) => Ok(()),
-                    _ => backend.grad(u, &p, g),
-                };
-                let problem = Problem::new(&bounds, df, f);
-                let t0 = Instant::now();
-                let mut opt = PANOCOptimizer::new(problem, cache)
-                    .with_tolerance(tolerance)
-                    .with_max_iter(max_iter);
-                if let Some(d) = max_duration {
-                    opt = opt.with_max_duration(d);
-                }
-                let r = opt.solve(&mut z);
-                (r, z, t0.elapsed())
-            })
-        })?;
-        let (r, z, elapsed) = outcome;
-        let ms = elapsed.as_secs_f64() * 1000.0;
-        let result = match r {
-            Ok(st) => {
-                let status = match st.exit_status() {
-                    ExitStatus::Converged => native::STATUS_CONVERGED,
-                    ExitStatus::NotConvergedIterations => native::STATUS_MAX_ITERATIONS,
-                    ExitStatus::NotConvergedOutOfTime => native::STATUS_MAX_DURATION,
-                };
-                SolveResult {
-                    z: PyArray1::from_vec(py, z).unbind(),
-                    cost: st.cost_value(),
-                    status: status.to_string(),
-                    iterations: st.iterations(),
-                    solve_time_ms: ms,
-                    norm_fpr: st.norm_fpr(),
-                }
-            }
-            Err(e) => {
-                let status = match e {
-                    SolverError::NotFiniteComputation(_) => native::STATUS_NOT_FINITE,
-                    _ => native::STATUS_COST_ERROR,
-                };
-                SolveResult {
-                    z: PyArray1::from_vec(py, z_start).unbind(),
-                    cost: f64::NAN,
-                    status: status.to_string(),
-                    iterations: 0,
-                    solve_time_ms: ms,
-                    norm_fpr: f64::NAN,
-                }
-            }
-        };
-        Ok(result)
+        self.run(py, p, z)
     }
 
+    /// Solve from the warm start plan nu_warm (physical units, flat 3N) with parameters p:
+    /// `solve` with the scaling z = (nu - nu_min) / (nu_max - nu_min) done here, so that a call
+    /// from Python costs one checked crossing. ValueError unless nu_min < nu_max everywhere.
+    fn solve_plan<'py>(
+        &mut self,
+        py: Python<'py>,
+        params: PyReadonlyArray1<'py, f64>,
+        nu_warm: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<SolveResult> {
+        let p = as_slice("params", &params)?.to_vec();
+        let nu = as_slice("nu_warm", &nu_warm)?;
+        check_vector("params", &p, NP)?;
+        check_vector("nu_warm", nu, NZ)?;
+        let (lo, hi) = (&p[native::OFF_NU_MIN..native::OFF_NU_MIN + 3], &p[native::OFF_NU_MAX..native::OFF_NU_MAX + 3]);
+        if !(0..3).all(|i| lo[i] < hi[i]) {
+            return Err(PyValueError::new_err(format!(
+                "nu_max must exceed nu_min in every component, got nu_min {lo:?}, nu_max {hi:?}"
+            )));
+        }
+        let z = nu.iter().enumerate().map(|(k, &v)| (v - lo[k % 3]) / (hi[k % 3] - lo[k % 3])).collect();
+        self.run(py, p, z)
+    }
     /// Mean microseconds of one cost and one gradient evaluation at (z, p), timed in Rust.
     #[pyo3(signature = (z, params, repeats = 1000))]
     fn time_evaluations(
@@ -461,6 +416,91 @@ impl Solver {
         })?;
         Ok(PyArray1::from_vec(py, g))
     }
+}
+
+impl Solver {
+    /// One solve from z (clamped into [0, 1]) with checked p; the GIL is released meanwhile.
+    fn run(&mut self, py: Python<'_>, p: Vec<f64>, mut z: Vec<f64>) -> PyResult<SolveResult> {
+        for zi in z.iter_mut() {
+            *zi = zi.clamp(0.0, 1.0);
+        }
+        let z_start = z.clone();
+        let tolerance = self.tolerance;
+        let max_iter = self.max_iterations;
+        let max_duration = self.max_duration;
+        let cache = &mut self.cache;
+        let backend = self.backend;
+        let p_ref: &[f64] = &p;
+        let outcome = py.detach(|| {
+            guarded("PANOC solve", move || {
+                let _g = if backend == Backend::Casadi { Some(lock()) } else { None };
+                let lo = vec![0.0; NZ];
+                let hi = vec![1.0; NZ];
+                let bounds = Rectangle::new(Some(&lo), Some(&hi));
+                let memo = RefCell::new(Memo::new());
+                let f = |u: &[f64], c: &mut f64| match backend {
+                    Backend::Native => memo.borrow_mut().cost(u, p_ref, c),
+                    Backend::Casadi => backend.cost(u, p_ref, c),
+                };
+                let df = |u: &[f64], g: &mut [f64]| match backend {
+                    Backend::Native if memo.borrow().gradient(u, g) => Ok(()),
+                    _ => backend.grad(u, p_ref, g),
+                };
+                let problem = Problem::new(&bounds, df, f);
+                let t0 = Instant::now();
+                let mut opt = PANOCOptimizer::new(problem, cache)
+                    .with_tolerance(tolerance)
+                    .with_max_iter(max_iter);
+                if let Some(d) = max_duration {
+                    opt = opt.with_max_duration(d);
+                }
+                let r = opt.solve(&mut z);
+                (r, z, t0.elapsed())
+            })
+        })?;
+        let (r, z, elapsed) = outcome;
+        let ms = elapsed.as_secs_f64() * 1000.0;
+        let result = match r {
+            Ok(st) => {
+                let status = match st.exit_status() {
+                    ExitStatus::Converged => native::STATUS_CONVERGED,
+                    ExitStatus::NotConvergedIterations => native::STATUS_MAX_ITERATIONS,
+                    ExitStatus::NotConvergedOutOfTime => native::STATUS_MAX_DURATION,
+                };
+                SolveResult {
+                    nu: PyArray1::from_vec(py, physical(&z, &p)).unbind(),
+                    z: PyArray1::from_vec(py, z).unbind(),
+                    cost: st.cost_value(),
+                    status: status.to_string(),
+                    iterations: st.iterations(),
+                    solve_time_ms: ms,
+                    norm_fpr: st.norm_fpr(),
+                }
+            }
+            Err(e) => {
+                let status = match e {
+                    SolverError::NotFiniteComputation(_) => native::STATUS_NOT_FINITE,
+                    _ => native::STATUS_COST_ERROR,
+                };
+                SolveResult {
+                    nu: PyArray1::from_vec(py, physical(&z_start, &p)).unbind(),
+                    z: PyArray1::from_vec(py, z_start).unbind(),
+                    cost: f64::NAN,
+                    status: status.to_string(),
+                    iterations: 0,
+                    solve_time_ms: ms,
+                    norm_fpr: f64::NAN,
+                }
+            }
+        };
+        Ok(result)
+    }
+}
+
+/// nu = nu_min + (nu_max - nu_min) z, component by component.
+fn physical(z: &[f64], p: &[f64]) -> Vec<f64> {
+    let (lo, hi) = (&p[native::OFF_NU_MIN..native::OFF_NU_MIN + 3], &p[native::OFF_NU_MAX..native::OFF_NU_MAX + 3]);
+    z.iter().enumerate().map(|(k, &v)| lo[k % 3] + (hi[k % 3] - lo[k % 3]) * v).collect()
 }
 
 /// "release" or "debug": the cargo profile this extension was built with.
