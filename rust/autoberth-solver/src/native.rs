@@ -90,9 +90,11 @@ impl<'a> Params<'a> {
         for n in 0..N_MOVING {
             let s = &p[OFF_MOVING + n * MOVING_WIDTH..OFF_MOVING + (n + 1) * MOVING_WIDTH];
             mov_on[n] = s[MOVING_ON] != 0.0;
-            let (a, b) = (s[MOVING_SEMI_AXES], s[MOVING_SEMI_AXES + 1]);
-            let th = s[MOVING_ROTATION];
-            mov_trig[n] = [th.cos(), th.sin(), 1.0 / (a * a), 1.0 / (b * b)];
+            if mov_on[n] {
+                let (a, b) = (s[MOVING_SEMI_AXES], s[MOVING_SEMI_AXES + 1]);
+                let th = s[MOVING_ROTATION];
+                mov_trig[n] = [th.cos(), th.sin(), 1.0 / (a * a), 1.0 / (b * b)];
+            }
         }
         let mut static_on = [false; N_STATIC];
         for n in 0..N_STATIC {
