@@ -14,7 +14,7 @@ Options: ``--fuzz-calls`` (default 100000), ``--solves`` (100000), ``--dockings`
 What it does, in one process:
 
 1. **Solver fuzz**: ``--fuzz-calls`` calls of the compiled extension ``autoberth._solver``
-   (``solve``, ``cost``, ``gradient``; both backends) and of ``PanocSolver.solve`` with random
+   (``solve``, ``solve_plan``, ``cost``, ``gradient``; both backends) and of ``PanocSolver.solve`` with random
    parameter vectors and warm starts: realistic vectors recorded from a docking and perturbed,
    Gaussian, uniform over +-1e6, huge (up to 1e308), tiny, all zeros, NaN, +-inf, and arrays of the
    wrong dtype, length, dimension or stride. Every call must return a sane result (status one of
@@ -269,10 +269,10 @@ def fuzz_solver(calls: int, seed: int = 0, base: list | None = None,
             which = int(rng.integers(2))
             label, bad = _BAD_ARRAYS[int(rng.integers(len(_BAD_ARRAYS)))]
             args = (bad(p), z) if which == 0 else (p, bad(z))
-            method = ("solve", "cost", "gradient")[int(rng.integers(3))]
+            method = ("solve", "solve_plan", "cost", "gradient")[int(rng.integers(4))]
             try:
-                if method == "solve":
-                    s.solve(*args)
+                if method in ("solve", "solve_plan"):
+                    getattr(s, method)(*args)
                 else:
                     getattr(s, method)(args[1], args[0])
             except (TypeError, ValueError):
