@@ -246,7 +246,8 @@ def _markdown(prov: dict, summary: dict, closed: dict, names: list[str], records
              f"Build `{prov['build_profile']}`, sizes {prov['sizes']}, PANOC {prov['panoc_settings']}, "
              f"casadi {prov['casadi']}, optimization_engine {prov['optimization_engine']}, CPU {prov['cpu']} "
              f"({prov['cores']} cores), OPENBLAS_NUM_THREADS={prov['OPENBLAS_NUM_THREADS']}, {prov['date']}.", "",
-             "Paired: every solver gets PANOC's parameters and warm start at every step; costs are the "
+             "Paired: every solver gets PANOC's parameters and warm start of every step, one solver "
+             "per pass over the kept steps (PANOC timed inside its closed loop); costs are the "
              "one CasADi cost function evaluated at each solver's plan. Times are the whole call from "
              "Python; the solver's own clock is beside it. `*-full`: the full layout, every slot "
              "evaluated; the other baselines are sized to the slots switched on.", "",
