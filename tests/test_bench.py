@@ -74,3 +74,36 @@ def test_bench_smoke_writes_paired_records_and_summary(tmp_path):
         assert (tmp_path / png).read_bytes()[:4] == b"\x89PNG"
     md = (tmp_path / "bench.md").read_text()
     assert "| ipopt-ms | 16 |" in md
+
+
+def test_each_solver_runs_in_its_own_pass_on_the_problems_panoc_was_given():
+    from autoberth.bench import paired_run
+    from autoberth.ocp import Formulation
+    from autoberth.solvers import make_solver
+
+    calls = []
+
+    class Logged:
+        def __init__(self, name):
+            self.inner, self.name = make_solver("panoc"), name
+
+        def solve(self, p, nu_warm):
+            calls.append((self.name, np.array(p), np.array(nu_warm)))
+            return self.inner.solve(p, nu_warm)
+
+        def __getattr__(self, attr):
+            return getattr(self.inner, attr)
+
+    sc = load_scenario(ROOT / "scenarios" / "small.toml")
+    sc = replace(sc, goal=replace(sc.goal, time_limit=2.0))  # 8 MPC steps
+    records, _ = paired_run(sc, {n: Logged(n) for n in ("panoc", "a", "b")}, Formulation())
+    order = [c[0] for c in calls]
+    assert order == ["panoc"] * 8 + ["a"] * 8 + ["b"] * 8  # no solver between another's calls
+    for k in range(8):  # every solver got exactly PANOC's problem of that step
+        for other in (8 + k, 16 + k):
+            assert np.array_equal(calls[k][1], calls[other][1])
+            assert np.array_equal(calls[k][2], calls[other][2])
+    assert [r["step"] for r in records] == list(range(8))
+    assert all(set(r["solvers"]) == {"panoc", "a", "b"} for r in records)
+    # the same solver on the same problem: the same plan, so the same judged cost
+    assert all(r["solvers"]["a"]["cost"] == r["solvers"]["panoc"]["cost"] for r in records)
