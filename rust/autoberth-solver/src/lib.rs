@@ -176,6 +176,13 @@ fn as_slice<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<&'a [f
         .map_err(|_| PyValueError::new_err(format!("{name} must be a contiguous 1-D float64 array")))
 }
 
+/// The array as a slice of `len` finite numbers, else ValueError naming it.
+fn checked<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>, len: usize) -> PyResult<&'a [f64]> {
+    let x = as_slice(name, a)?;
+    check_vector(name, x, len)?;
+    Ok(x)
+}
+
 fn guarded<T>(what: &str, f: impl FnOnce() -> T) -> PyResult<T> {
     catch_unwind(AssertUnwindSafe(f)).map_err(|e| {
         let msg = e
@@ -316,10 +323,8 @@ impl Solver {
         params: PyReadonlyArray1<'py, f64>,
         z0: PyReadonlyArray1<'py, f64>,
     ) -> PyResult<SolveResult> {
-        let p = as_slice("params", &params)?.to_vec();
-        let z = as_slice("z0", &z0)?.to_vec();
-        check_vector("params", &p, NP)?;
-        check_vector("z0", &z, NZ)?;
+        let p = checked("params", &params, NP)?.to_vec();
+        let z = checked("z0", &z0, NZ)?.to_vec();
         self.run(py, p, z)
     }
 
@@ -332,10 +337,8 @@ impl Solver {
         params: PyReadonlyArray1<'py, f64>,
         nu_warm: PyReadonlyArray1<'py, f64>,
     ) -> PyResult<SolveResult> {
-        let p = as_slice("params", &params)?.to_vec();
-        let nu = as_slice("nu_warm", &nu_warm)?;
-        check_vector("params", &p, NP)?;
-        check_vector("nu_warm", nu, NZ)?;
+        let p = checked("params", &params, NP)?.to_vec();
+        let nu = checked("nu_warm", &nu_warm, NZ)?;
         let (lo, hi) = (&p[native::OFF_NU_MIN..native::OFF_NU_MIN + 3], &p[native::OFF_NU_MAX..native::OFF_NU_MAX + 3]);
         if !(0..3).all(|i| lo[i] < hi[i]) {
             return Err(PyValueError::new_err(format!(
@@ -353,10 +356,8 @@ impl Solver {
         params: PyReadonlyArray1<'_, f64>,
         repeats: usize,
     ) -> PyResult<(f64, f64)> {
-        let z = as_slice("z", &z)?;
-        let p = as_slice("params", &params)?;
-        check_vector("z", z, NZ)?;
-        check_vector("params", p, NP)?;
+        let z = checked("z", &z, NZ)?;
+        let p = checked("params", &params, NP)?;
         let backend = self.backend;
         let repeats = repeats.max(1);
         guarded("timing", || {
@@ -379,10 +380,8 @@ impl Solver {
 
     /// The generated cost J(z, p).
     fn cost(&self, z: PyReadonlyArray1<'_, f64>, params: PyReadonlyArray1<'_, f64>) -> PyResult<f64> {
-        let z = as_slice("z", &z)?;
-        let p = as_slice("params", &params)?;
-        check_vector("z", z, NZ)?;
-        check_vector("params", p, NP)?;
+        let z = checked("z", &z, NZ)?;
+        let p = checked("params", &params, NP)?;
         let backend = self.backend;
         guarded("cost evaluation", || {
             let _g = lock();
@@ -401,10 +400,8 @@ impl Solver {
         z: PyReadonlyArray1<'py, f64>,
         params: PyReadonlyArray1<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let z = as_slice("z", &z)?;
-        let p = as_slice("params", &params)?;
-        check_vector("z", z, NZ)?;
-        check_vector("params", p, NP)?;
+        let z = checked("z", &z, NZ)?;
+        let p = checked("params", &params, NP)?;
         let backend = self.backend;
         let g = guarded("gradient evaluation", || {
             let _g = lock();
