@@ -261,8 +261,8 @@ def _markdown(prov: dict, summary: dict, closed: dict, names: list[str], records
         lines.append(
             f"| {n} | {s['steps']} | {f(s['median_ms'])} | {f(s['p95_ms'])} | {f(s['p99_ms'])} | "
             f"{f(s['max_ms'])} | {f(s['internal_median_ms'])} | {lead} | "
-            f"{'—' if n == DRIVER else f(s['cost_within_1pct_where_cost_ge_1e-3'], '{:.1%}')} "
-            f"({s['steps_cost_ge_1e-3']}) | {'—' if n == DRIVER else f(s['cost_within_1pct_or_1e-6'], '{:.1%}')} | "
+            f"{'—' if n == DRIVER else f(s['cost_within_1pct_where_cost_ge_1e-3'], '{:.2%}')} "
+            f"({s['steps_cost_ge_1e-3']}) | {'—' if n == DRIVER else f(s['cost_within_1pct_or_1e-6'], '{:.2%}')} | "
             f"{s['failures']} | {s['capped']} | {f(s['max_bound_violation'], '{:.1e}')} |")
     jit = prov.get("baseline_jit", {})
     if jit:
@@ -294,7 +294,7 @@ def _markdown(prov: dict, summary: dict, closed: dict, names: list[str], records
             ok = [r["solvers"][n]["cost"] - r["solvers"][DRIVER]["cost"] <= 0.01 * abs(r["solvers"][DRIVER]["cost"])
                   for r in big]
             lines.append(f"| {n.removeprefix('panoc-rt')} ms | {bind} of {len(records)} "
-                         f"({bind / max(len(records), 1):.1%}) | {np.mean(ok):.1%} ({len(ok)}) | "
+                         f"({bind / max(len(records), 1):.1%}) | {np.mean(ok):.2%} ({len(ok)}) | "
                          f"{np.percentile(g, 95):.1e} / {np.max(g):.1e} |")
     lines += ["", "## Cost gaps, (J_panoc − J_baseline) / |J_baseline|, on the steps whose cost is ≥ 1e-3", "",
               "(Negative: PANOC's plan is better. Below 1e-3 both solvers sit at their own tolerances "
