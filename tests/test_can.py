@@ -226,9 +226,10 @@ def test_plant_can_is_the_dynamic_plant_behind_a_bus():
     direct, bus = autoberth.simulate(sc, plant="dynamic"), autoberth.simulate(sc, plant="can")
     assert bus.plant_stats["underlying_plant"] == "dynamic" and len(bus.t) == len(direct.t) == 41
     # the same boat: apart by the bus's rounding and the rig's own 50 Hz clock only (a setpoint
-    # lands on the next 20 ms tick: at the start, accelerating, that is a few cm in 10 s)
-    assert np.max(np.hypot(*(bus.eta[:, :2] - direct.eta[:, :2]).T)) < 0.1
-    assert np.max(np.abs(bus.eta[:, 2] - direct.eta[:, 2])) < 0.01
+    # lands on the next 20 ms tick: at the start, accelerating to the harbor's limit, that is
+    # about 10 cm and 0.013 rad in 10 s; a kinematic boat behind the bus would be metres apart)
+    assert np.max(np.hypot(*(bus.eta[:, :2] - direct.eta[:, :2]).T)) < 0.15
+    assert np.max(np.abs(bus.eta[:, 2] - direct.eta[:, 2])) < 0.02
 
 
 def test_plant_can_with_its_default_dynamic_plant_docks_small_through_loss_and_delay():

@@ -183,3 +183,28 @@ def test_a_stern_first_berth_stages_then_backs_in():
     # backed in: the last leg is sailed astern, bow out
     astern = run.nu[:-1][np.array(run.modes) == "astern"]
     assert np.median(astern[:, 0]) < 0
+
+
+def test_a_lagging_boat_closes_on_an_obstacle_slowly_and_runs_along_it_faster(small, supervisor):
+    """``slow_zone_along`` (the dynamic plant's settings): the slow zone bounds the speed towards
+    an obstacle, the gentler zone the whole speed; without it the slow zone bounds every motion."""
+    from autoberth import planner
+
+    config = MpcConfig(slow_zone=(2.0, 0.25, 0.05), slow_zone_along=(1.5, 0.5, 0.1))
+    path = planner.plan_path(planner.padded_map(small.harbor, small.vessel), small.start[:2],
+                             small.goal.pose[:2])
+    lagging = Supervisor(small, config, Route.from_path(path, small))
+    v = small.vessel
+    beside = np.array([40.0 - v.beam / 2 - 1.0, 40.0, np.pi / 2])  # 1 m off the pier's west face, bow north
+    facing = np.array([40.0 - v.length / 2 - 1.0, 40.0, 0.0])  # 1 m off it, bow towards it
+    ahead = np.array([1.0, 0.0, 0.0])
+
+    def cap(sup, eta, nu):
+        return sup.speed_cap(Snapshot(t=0.0, eta=eta, nu=nu))
+
+    assert cap(lagging, beside, ahead) == pytest.approx(0.5)  # along the face: the gentler zone
+    assert cap(lagging, facing, ahead) == pytest.approx(0.25)  # towards it: the slow zone
+    assert cap(lagging, beside, np.zeros(3)) == pytest.approx(0.25)  # at rest: every way is towards it
+    assert cap(lagging, beside, np.array([0.0, -0.3, 0.0])) == pytest.approx(0.25)  # crabbing towards it
+    for eta, nu in ((beside, ahead), (facing, ahead), (beside, np.zeros(3))):
+        assert cap(supervisor, eta, nu) == pytest.approx(0.5)  # the kinematic plant's: every motion alike

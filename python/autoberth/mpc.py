@@ -75,6 +75,11 @@ class MpcConfig:
     # Speed caps (Supervisor.speed_cap): a slow zone (clearance d0 m, v0 m/s there, braking at
     # a m/s^2 beyond) and a berthing speed (v0 m/s at the berth, braking at a m/s^2).
     slow_zone: tuple[float, float, float] = (1.5, 0.5, 0.1)
+    # None: the slow zone bounds the whole speed. Else ``slow_zone`` bounds only the speed of
+    # closing on the obstacle (the component of the motion towards it) and this one, a gentler
+    # zone of the same form, the whole speed: a boat that lags its commands overshoots towards
+    # an obstacle, not along it.
+    slow_zone_along: tuple[float, float, float] | None = None
     berthing: tuple[float, float] = (0.15, 0.05)
     approach_decel: float = 0.05  # m/s^2: the velocity reference brakes to a stop at this rate
     # m beyond safety_margin the real hull keeps in the approach's checks (staging pose, leg,
@@ -105,8 +110,10 @@ class MpcConfig:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"MpcConfig.{name} must be a finite number >= 0, got {value!r}")
-        for name, n in (("slow_zone", 3), ("berthing", 2)):
+        for name, n in (("slow_zone", 3), ("berthing", 2), ("slow_zone_along", 3)):
             value = getattr(self, name)
+            if value is None and name == "slow_zone_along":
+                continue
             if len(value) != n or not all(math.isfinite(a) and a > 0 for a in value):
                 raise ValueError(f"MpcConfig.{name} must be {n} finite numbers > 0, got {value!r}")
         for name in ("sway_max", "yaw_rate_max"):
@@ -147,14 +154,16 @@ class MpcConfig:
             return base
         d = plant_settings(vessel, base)
         # a real boat lags its commands (the rig's tracking, a shift through neutral): near
-        # obstacles it gets half the slow zone's speed and braking rate, from 0.5 m farther out,
-        # and half the berthing speed and its braking rate (it overshoots the berth otherwise);
-        # its approach keeps PLANT_APPROACH_BUFFER where the harbor leaves room
+        # obstacles it closes on them at half the slow zone's speed and braking rate, from 0.5 m
+        # farther out (along them it keeps the kinematic slow zone), and gets half the berthing
+        # speed and its braking rate (it overshoots the berth otherwise); its approach keeps
+        # PLANT_APPROACH_BUFFER where the harbor leaves room
         d0, v0, a0 = base.slow_zone
         b0, b1 = base.berthing
         return replace(base, weights={**base.weights, **d["weights"]}, stop_decel=d["stop_decel"],
                        sway_max=d["sway_max"], yaw_rate_max=d["yaw_rate_max"], plant=name,
                        slow_zone=(d0 + 0.5, v0 / 2, a0 / 2), berthing=(b0 / 2, b1 / 2),
+                       slow_zone_along=base.slow_zone_along or base.slow_zone,
                        approach_buffer=max(base.approach_buffer, PLANT_APPROACH_BUFFER),
                        traffic_buffer=max(base.traffic_buffer, PLANT_TRAFFIC_BUFFER),
                        traffic_lag=max(base.traffic_lag, PLANT_TRAFFIC_LAG))

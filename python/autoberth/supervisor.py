@@ -35,6 +35,7 @@ import numpy as np
 from shapely.geometry import LineString
 
 import shapely
+import shapely.ops
 from shapely.geometry import Polygon as ShapelyPolygon
 
 from . import geometry
@@ -601,13 +602,22 @@ class Supervisor:
                                             traffic[i].heading).buffer(padding - 0.05).intersects(line)]
 
 
+def _braking(zone, d: float) -> float:
+    """m/s: the braking curve of a slow zone ``(d0, v0, a)`` at clearance ``d`` m."""
+    return math.sqrt(zone[1] ** 2 + 2 * zone[2] * max(d - zone[0], 0.0))
+
+
 class _SpeedCaps:
     """The speed bound of each step: the harbor's limit, a slow zone near obstacles and moored
     vessels, and a berthing speed in the last metres.
 
     Each is a braking curve ``sqrt(v0^2 + 2 a d)``: ``v0`` at distance ``d0``, rising with the
     distance as braking at ``a`` allows, so the bound never drops faster than a boat at the
-    bound can slow (the MPC's box shrinks smoothly as the boat closes in).
+    bound can slow (the MPC's box shrinks smoothly as the boat closes in). With
+    ``MpcConfig.slow_zone_along`` the slow zone bounds only the speed of closing on each
+    obstacle (the last command's velocity over ground towards the obstacle's nearest point;
+    at rest every direction counts as towards it), and the ``slow_zone_along`` curve the whole
+    speed.
     """
 
     def __init__(self, scenario: Scenario, config):
@@ -630,12 +640,33 @@ class _SpeedCaps:
         harbor = snap.harbor if snap.harbor is not None else sc.harbor
         cap = float(harbor.speed_limit)
         hull = geometry.hull_polygon(snap.eta, v.length, v.beam)
-        near = [float(o.distance(hull)) for o in self._obstacles(harbor)]
-        near += [float(geometry.traffic_ellipse(tr, 0.0).distance(hull)) for tr in snap.traffic
-                 if math.hypot(*tr.velocity) < cfg.stopped_speed]
-        if near:
-            d = max(min(near) - cfg.slow_zone[0], 0.0)
-            cap = min(cap, math.sqrt(cfg.slow_zone[1] ** 2 + 2 * cfg.slow_zone[2] * d))
+        shapes = list(self._obstacles(harbor))
+        shapes += [geometry.traffic_ellipse(tr, 0.0) for tr in snap.traffic
+                   if math.hypot(*tr.velocity) < cfg.stopped_speed]
+        along = cfg.slow_zone_along
+        if along is None:
+            if shapes:
+                cap = min(cap, _braking(cfg.slow_zone, min(float(o.distance(hull)) for o in shapes)))
+        else:
+            # the slow zone bounds the speed of closing on each obstacle (the command's velocity
+            # over ground towards its nearest point), the gentler zone the whole speed
+            psi, (u, sway) = snap.eta[2], snap.nu[:2]
+            w = np.array([math.cos(psi) * u - math.sin(psi) * sway, math.sin(psi) * u + math.cos(psi) * sway])
+            speed = float(np.hypot(*w))
+            for o in shapes:
+                d = float(o.distance(hull))
+                closing = _braking(cfg.slow_zone, d)
+                if closing >= cap and _braking(along, d) >= cap:
+                    continue
+                toward = 1.0  # at rest, or touching: every direction is towards it
+                if speed > 1e-3 and d > 1e-6:
+                    p_hull, p_obs = shapely.ops.nearest_points(hull, o)
+                    n = np.array([p_obs.x - p_hull.x, p_obs.y - p_hull.y]) / d
+                    toward = float(np.dot(w, n)) / speed
+                bound = _braking(along, d)
+                if toward > 0.0:
+                    bound = min(bound, closing / toward)
+                cap = min(cap, bound)
         goal = sc.goal.pose
         d = math.hypot(snap.eta[0] - goal[0], snap.eta[1] - goal[1])
         cap = min(cap, math.sqrt(cfg.berthing[0] ** 2 + 2 * cfg.berthing[1] * d))
