@@ -208,3 +208,55 @@ def test_a_lagging_boat_closes_on_an_obstacle_slowly_and_runs_along_it_faster(sm
     assert cap(lagging, beside, np.array([0.0, -0.3, 0.0])) == pytest.approx(0.25)  # crabbing towards it
     for eta, nu in ((beside, ahead), (facing, ahead), (beside, np.zeros(3))):
         assert cap(supervisor, eta, nu) == pytest.approx(0.5)  # the kinematic plant's: every motion alike
+
+
+def test_a_lagging_boat_gives_way_to_a_vessel_crossing_its_path_and_goes_on_once_it_has_passed(small, supervisor):
+    """``MpcConfig.give_way`` (the dynamic plant's settings): a vessel that will be on the path
+    ahead when the boat gets there stops it short of the vessel's zone (the surge ahead and the
+    target; crabbing and backing stay free); not a vessel along the path, one it passes well
+    ahead of, one it is already in the zone of, nor on the kinematic plant."""
+    from autoberth import planner
+    from autoberth.scenario import Traffic
+
+    config = MpcConfig(give_way=True, traffic_buffer=2.0, traffic_lag=1.5)
+    path = planner.plan_path(planner.padded_map(small.harbor, small.vessel), small.start[:2],
+                             small.goal.pose[:2])
+    tr = Route.from_path(path, small).tracker
+    s_meet = 25.0
+    p, h = tr.point_at(s_meet), tr.heading_at(s_meet)
+    n = np.array([-np.sin(h), np.cos(h)])  # across the path
+    cruise = np.array([small.vessel.cruise_speed, 0.0, 0.0])
+
+    from autoberth.problem import ProblemSpec, capped_bounds
+
+    spec = ProblemSpec.of(small, config)
+
+    def targets(traffic, cfg=config, t=0.0, sup=None):
+        sup = sup or Supervisor(small, cfg, Route.from_path(path, small), vessel_axes=spec.mpc_axes)
+        snap = Snapshot(t=t, eta=np.array([*small.start[:2], h]), nu=cruise, traffic=traffic)
+        return sup, sup.targets(snap)
+
+    def vessel(offset, velocity):
+        return Traffic(center=tuple(p + offset * n), velocity=tuple(velocity), semi_axes=(6.0, 2.0),
+                       heading=float(np.arctan2(velocity[1], velocity[0])))
+
+    crossing = vessel(-20.0, n)  # on the path from t = 10 s to 30 s; the boat would be there at 17 s
+    sup, tg = targets((crossing,))
+    assert np.isfinite(tg.surge_max) and tg.mode is Mode.TRANSIT
+    assert tr.project(tg.eta_f[:2], s_hint=0.0) < s_meet - 5.0  # the target short of its zone
+    assert sup.log[-1]["event"] == "give_way" and "crosses the path ahead" in sup.log[-1]["detail"]
+    # once it has passed, the way is clear again
+    _, tg = targets((vessel(20.0, n),), sup=sup, t=0.25)
+    assert tg.surge_max == np.inf and sup.log[-1]["detail"] == "the way ahead is clear"
+    for others in ((vessel(-200.0, n),),  # far away: the boat passes well ahead of it
+                   (vessel(-20.0, 1.5 * np.array([np.cos(h), np.sin(h)])),),  # along the path
+                   (Traffic(center=tuple(small.start[:2]), velocity=tuple(n), semi_axes=(6.0, 2.0),
+                            heading=float(np.arctan2(n[1], n[0]))),)):  # the boat is in its zone already
+        assert targets(others)[1].surge_max == np.inf
+    assert targets((crossing,), cfg=MpcConfig())[1].surge_max == np.inf  # the kinematic plant dodges as it plans
+    with pytest.raises(ValueError, match="give_way needs vessel_axes"):
+        Supervisor(small, config, Route.from_path(path, small))
+    # the surge ahead is bounded, backing and crabbing are not
+    lo, hi = capped_bounds(spec, np.inf, 0.3)
+    assert hi[0] == 0.3 and lo[0] == spec.nu_min[0] and hi[1] == spec.nu_max[1] and lo[1] == spec.nu_min[1]
+    assert [b.tolist() for b in capped_bounds(spec, np.inf)] == [spec.nu_min.tolist(), spec.nu_max.tolist()]

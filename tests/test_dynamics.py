@@ -302,6 +302,7 @@ def test_the_mpc_settings_for_the_plant_are_derived_from_the_vessel_model():
     # a boat that lags its commands slows sooner near obstacles and at the berth
     assert cfg.slow_zone == (base.slow_zone[0] + 0.5, base.slow_zone[1] / 2, base.slow_zone[2] / 2)
     assert cfg.slow_zone_along == base.slow_zone and base.slow_zone_along is None  # along them, as fast as before
+    assert cfg.give_way and not base.give_way  # it stops for crossing traffic rather than race it
     assert cfg.berthing == (base.berthing[0] / 2, base.berthing[1] / 2)
     assert cfg.approach_buffer == PLANT_APPROACH_BUFFER > base.approach_buffer
     # it keeps farther from moving vessels (it dodges later than it plans), not from moored ones

@@ -337,3 +337,17 @@ def test_clearance_decreases_monotonically_into_the_pier(psi, y):
     xs = np.linspace(62.0, 48.0, 71)
     c = [g.clearance(g.hull_polygon((x, y, psi), L, B), HARBOR) for x in xs]
     assert np.all(np.diff(c) <= 1e-9)
+
+
+def test_ellipse_crossing_times_of_a_moving_ellipse():
+    from autoberth.geometry import ellipse_crossing_times
+
+    # semi-axes 2 along x, 1 across, moving +x at 1 m/s from x = -5: the origin is inside from 3 to 7 s
+    t0, t1, covered = ellipse_crossing_times([[0.0, 0.0], [0.0, 1.5], [-6.0, 0.0]], (-5.0, 0.0), (1.0, 0.0),
+                                             (2.0, 1.0), 0.0)
+    assert covered.tolist() == [True, False, True]
+    assert (t0[0], t1[0]) == pytest.approx((3.0, 7.0)) and (t0[2], t1[2]) == pytest.approx((-3.0, 1.0))
+    # the same ellipse turned to travel north (heading 90°): its long axis along the motion
+    t0, t1, covered = ellipse_crossing_times([[0.0, 0.0], [1.5, 0.0]], (0.0, -5.0), (0.0, 1.0), (2.0, 1.0),
+                                             np.pi / 2)
+    assert covered.tolist() == [True, False] and (t0[0], t1[0]) == pytest.approx((3.0, 7.0))

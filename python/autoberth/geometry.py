@@ -413,6 +413,27 @@ def ellipse_polygon(center, semi_axes, heading: float, n: int = 72) -> ShapelyPo
     return ShapelyPolygon(local @ rot.T + centre)
 
 
+def ellipse_crossing_times(points, center, velocity, semi_axes, heading: float):
+    """When each of ``points`` (n, 2) is inside an ellipse moving at constant ``velocity``
+    (centre ``center`` now, ``semi_axes`` along and across ``heading``): ``(t0, t1, covered)``,
+    the times (s from now, possibly negative) it enters and leaves, and whether it ever is inside.
+    The velocity must not be zero."""
+    pts = np.asarray(points, float)
+    c, sn = math.cos(heading), math.sin(heading)
+    w = np.asarray(velocity, float)
+    a, b = semi_axes
+    rel = pts - np.asarray(center, float)
+    q = np.stack([c * rel[:, 0] + sn * rel[:, 1], -sn * rel[:, 0] + c * rel[:, 1]], axis=1)
+    vq = np.array([c * w[0] + sn * w[1], -sn * w[0] + c * w[1]])
+    # |q - vq t| on the ellipse's metric = 1: A t^2 - 2 B t + C = 0
+    A = vq[0] ** 2 / a ** 2 + vq[1] ** 2 / b ** 2
+    B = q[:, 0] * vq[0] / a ** 2 + q[:, 1] * vq[1] / b ** 2
+    C = q[:, 0] ** 2 / a ** 2 + q[:, 1] ** 2 / b ** 2 - 1.0
+    disc = B * B - A * C
+    root = np.sqrt(np.maximum(disc, 0.0))
+    return (B - root) / A, (B + root) / A, disc >= 0.0
+
+
 def traffic_ellipse(vessel, t: float, n: int = 72) -> ShapelyPolygon:
     """The true (uninflated) ellipse of a traffic vessel (``scenario.Traffic``) at time ``t``."""
     return ellipse_polygon(vessel.center_at(t), vessel.semi_axes, vessel.heading, n=n)

@@ -91,6 +91,12 @@ class MpcConfig:
     # plant) dodges later than it plans. Stopped and moored vessels get none.
     traffic_buffer: float = 0.0
     traffic_lag: float = 0.0
+    # Give way to crossing traffic (Supervisor._give_way): when a vessel crossing the path ahead
+    # will be on it as the boat gets there, the target and the surge ahead brake to a stop short
+    # of it (at half stop_decel; backing and crabbing stay free) and the boat waits until it has
+    # passed, rather than racing it across. Off for the kinematic plant, which dodges as it
+    # plans; MpcConfig.for_plant switches it on.
+    give_way: bool = False
     point_weight: float = 2.0  # Q_CTE per m^2 when the path window is one point (Targets.point)
     leg_psi_weight: float = 20.0  # Q_psi,k on an approach leg and in the turn at the staging point
     # The MPC's own bounds on |v| and |r| on top of the scenario's Vessel (a derived Vessel:
@@ -163,7 +169,7 @@ class MpcConfig:
         return replace(base, weights={**base.weights, **d["weights"]}, stop_decel=d["stop_decel"],
                        sway_max=d["sway_max"], yaw_rate_max=d["yaw_rate_max"], plant=name,
                        slow_zone=(d0 + 0.5, v0 / 2, a0 / 2), berthing=(b0 / 2, b1 / 2),
-                       slow_zone_along=base.slow_zone_along or base.slow_zone,
+                       slow_zone_along=base.slow_zone_along or base.slow_zone, give_way=True,
                        approach_buffer=max(base.approach_buffer, PLANT_APPROACH_BUFFER),
                        traffic_buffer=max(base.traffic_buffer, PLANT_TRAFFIC_BUFFER),
                        traffic_lag=max(base.traffic_lag, PLANT_TRAFFIC_LAG))
@@ -389,7 +395,7 @@ class Controller:
                                                     route_maps(scenario.harbor, scenario.vessel),
                                                     scenario.start, buffer=self.config.approach_buffer),
                                       scenario))
-        self.supervisor = Supervisor(scenario, self.config, route)
+        self.supervisor = Supervisor(scenario, self.config, route, vessel_axes=self.spec.mpc_axes)
         v = scenario.vessel
         self.keeper = PlanKeeper(solver, self.form, v.nu_min, v.nu_max, self.config.stop_decel)
 
@@ -399,7 +405,7 @@ class Controller:
         targets = self.supervisor.targets(snap)
         p = build_parameters(snap, targets, self.map, self.spec)
         res = self.keeper.solve(p, snap.nu, gentle=targets.mode is Mode.HOLD,
-                                bounds=capped_bounds(self.spec, targets.speed_cap),
+                                bounds=capped_bounds(self.spec, targets.speed_cap, targets.surge_max),
                                 speed_cap=targets.speed_cap)
         return replace(res, mode=targets.mode)
 

@@ -234,6 +234,11 @@ class ProblemSpec:
             return 0.0
         return max(self.traffic_buffer, self.traffic_lag * speed)
 
+    def mpc_axes(self, tr: Traffic) -> tuple[float, float]:
+        """The semi-axes of vessel ``tr``'s ellipse as the MPC sees it: inflated to contain the
+        hull padding and the traffic margin all round."""
+        return inflated_axes(tuple(tr.semi_axes), self.padding + self.traffic_margin(tr))
+
     @classmethod
     def of(cls, scenario: Scenario, config) -> "ProblemSpec":
         v, s = scenario.vessel, config.sizes
@@ -255,7 +260,7 @@ def build_parameters(snap: Snapshot, targets: Targets, mpc_map: MpcMap, spec: Pr
     eta = snap.eta
     near = mpc_map.static.distance_bound(eta[:2])
     order = [i for i in np.argsort(near) if near[i] <= spec.reach + spec.reach_margin]
-    nu_min, nu_max = capped_bounds(spec, targets.speed_cap)
+    nu_min, nu_max = capped_bounds(spec, targets.speed_cap, targets.surge_max)
     return spec.layout.pack(
         eta0=eta, nu_prev=snap.nu, eta_f=targets.eta_f, nu_ref=targets.nu_ref, nu_min=nu_min,
         nu_max=nu_max, weights=targets.weights, ref_offset=spec.ref_offset, hull_half=spec.hull_half,
@@ -266,12 +271,18 @@ def build_parameters(snap: Snapshot, targets: Targets, mpc_map: MpcMap, spec: Pr
               else targets.route.tracker.window(targets.s, sizes.n_path, spec.path_spacing)))
 
 
-def capped_bounds(spec: ProblemSpec, speed_cap: float) -> tuple[np.ndarray, np.ndarray]:
+def capped_bounds(spec: ProblemSpec, speed_cap: float, surge_max: float = math.inf
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """The vessel's velocity box with |u| capped at ``speed_cap`` and |v| at half of it (r
     unchanged): the box's corners then exceed the cap by at most 12 %, which the command's
-    norm scaling (``PlanKeeper.solve``) takes off without turning the plan much."""
+    norm scaling (``PlanKeeper.solve``) takes off without turning the plan much. ``surge_max``
+    bounds the surge ahead only (``Targets.surge_max``: giving way, the boat may still back
+    and crab)."""
     cap = np.array([speed_cap, 0.5 * speed_cap, np.inf])
-    return np.maximum(spec.nu_min, -cap), np.minimum(spec.nu_max, cap)
+    lo, hi = np.maximum(spec.nu_min, -cap), np.minimum(spec.nu_max, cap)
+    if surge_max < hi[0]:
+        hi[0] = max(surge_max, 0.0, lo[0])
+    return lo, hi
 
 
 def boundary_slots(rows: np.ndarray, q: np.ndarray, n: int) -> np.ndarray:
@@ -304,7 +315,7 @@ def moving_slots(snap: Snapshot, spec: ProblemSpec, sizes) -> np.ndarray:
     boat = eta[:2] + ks[:, None] * vel
     ranked = []
     for i, tr in enumerate(traffic):
-        a, b = inflated_axes(tuple(tr.semi_axes), spec.padding + spec.traffic_margin(tr))
+        a, b = spec.mpc_axes(tr)
         centre = np.asarray(tr.center, float)  # a snapshot: the position now
         track = centre + ks[:, None] * np.asarray(tr.velocity)
         approach = float(np.min(np.linalg.norm(boat - track, axis=1))) - max(a, b)

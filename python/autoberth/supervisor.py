@@ -22,7 +22,9 @@ Progress is supervised: no progress towards the berth for ``MpcConfig.stuck_time
 re-plan from where the boat is with another approach; after ``max_stuck`` of them, or a hold
 longer than ``boxed_in_after``, :attr:`Supervisor.verdict` ends the run (``stuck``,
 ``boxed_in``). Each step's speed caps (:meth:`Supervisor.speed_cap`) keep the boat under the
-harbor's speed limit, slow near obstacles and at berthing speed in the last metres.
+harbor's speed limit, slow near obstacles and at berthing speed in the last metres. With
+``MpcConfig.give_way`` (a dynamic boat) it stops short of a vessel crossing the path ahead that
+will be there when the boat gets there, and waits for it to pass (:meth:`Supervisor._give_way`).
 """
 from __future__ import annotations
 
@@ -129,6 +131,7 @@ class Targets:
     route: Route
     s: float  # m: the boat's position along the route's path
     speed_cap: float = math.inf  # m/s: this step's bound on |u| and |v| (and on their norm)
+    surge_max: float = math.inf  # m/s: this step's bound on the surge ahead (giving way)
     point: np.ndarray | None = None  # (2,): the path window collapsed onto this point (every
     # stage pulled towards it, not only the last): the berth in the final metres, the staging
     # point while turning there
@@ -159,14 +162,18 @@ class Supervisor:
     scenario : the run's scenario (vessel, berth).
     config : ``autoberth.mpc.MpcConfig``.
     route : the first planned route.
+    vessel_axes : callable, a ``Traffic`` -> the semi-axes of its ellipse as the MPC sees it
+        (``problem.ProblemSpec.mpc_axes``); needed for ``config.give_way``.
     """
 
     STAGE_ZONE = 3.0  # m before the staging point where the boat stops to turn
     POINT_ZONE = 2.0  # m before the berth where every stage is pulled towards it
     PIVOT_TOLERANCE = 0.75  # m from the staging point within which the turn there may begin
 
-    def __init__(self, scenario: Scenario, config, route: Route):
-        self.scenario, self.config = scenario, config
+    def __init__(self, scenario: Scenario, config, route: Route, vessel_axes=None):
+        if config.give_way and vessel_axes is None:
+            raise ValueError("MpcConfig.give_way needs vessel_axes (ProblemSpec.mpc_axes)")
+        self.scenario, self.config, self._vessel_axes = scenario, config, vessel_axes
         v, sizes = scenario.vessel, config.sizes
         self.dt = sizes.dt
         self.lookahead = max(v.cruise_speed * sizes.horizon * sizes.dt, 2.0)
@@ -191,6 +198,7 @@ class Supervisor:
         self.stuck = 0  # no-progress re-plans so far
         self._excluded: list[tuple[str, float]] = []  # approaches that got stuck
         self._hold_since: float | None = None
+        self._giving_way, self._yielding = None, False  # the vessel given way to; it bounds the surge
         self._near_since: float | None = None  # since when the boat is within 1 m of the berth
         self._stuck_pending = False
         self._caps = _SpeedCaps(scenario, config)
@@ -245,6 +253,7 @@ class Supervisor:
         self._point = None
         cap = self._caps.cap(snap)  # before the targets: a leg's target stays within its reach
         self.s = self.route.tracker.project(snap.eta[:2], s_hint=self.s)
+        s_stop = self._give_way(snap) if self.config.give_way else None
         self._check_heading(snap.eta, snap.t)
         if self._hold_pose is not None:
             eta_f, nu_ref, weights = self._hold_targets(snap.eta)
@@ -253,6 +262,17 @@ class Supervisor:
         else:
             eta_f, nu_ref, weights = self._path_targets(snap.eta)
         mode = self.mode
+        surge_max = math.inf
+        if s_stop is not None and mode in (Mode.TRANSIT, Mode.STAGING):
+            # stop short of the crossing vessel's zone: the target no farther, the reference and
+            # the surge ahead braking to it (backing and crabbing stay free: the boat may dodge)
+            tr = self.route.tracker
+            if tr.project(eta_f[:2], s_hint=self.s) > s_stop:
+                eta_f = np.array([*tr.point_at(s_stop), eta_f[2]])
+            surge_max = math.sqrt(2.0 * 0.5 * self.config.stop_decel[0] * max(s_stop - self.s, 0.0))
+            nu_ref = np.array([float(np.clip(nu_ref[0], -surge_max, surge_max)), nu_ref[1], nu_ref[2]])
+        # waiting for a crossing vessel to pass is not being stuck
+        self._yielding = surge_max < self.scenario.vessel.cruise_speed
         if mode != self._reported:
             if self._reported is not None:
                 self.note(snap.t, "mode", f"{self._reported} -> {mode}")
@@ -263,11 +283,75 @@ class Supervisor:
             nu_ref = np.array([float(np.clip(nu_ref[0], -cap, cap)), float(np.clip(nu_ref[1], -cap, cap)),
                                nu_ref[2]])
         return Targets(mode=mode, eta_f=eta_f, nu_ref=nu_ref, weights=weights, route=self.route,
-                       s=self.s, speed_cap=cap, point=self._point)
+                       s=self.s, speed_cap=cap, point=self._point, surge_max=surge_max)
 
     def speed_cap(self, snap: Snapshot) -> float:
         """m/s: the bound on |u|, |v| and their norm at ``snap`` (see :class:`_SpeedCaps`)."""
         return self._caps.cap(snap)
+
+    GIVE_WAY_LOOKAHEAD = 60.0  # m of path ahead checked for crossing traffic
+    GIVE_WAY_CROSSING = math.radians(45.0)  # a vessel crosses when its track is this far off the path's
+
+    def _give_way(self, snap: Snapshot) -> float | None:
+        """m along the path where the boat stops short of a crossing vessel's zone, or None.
+
+        Every vessel under way whose track crosses the path ahead (at least ``GIVE_WAY_CROSSING``
+        off the path's direction where they meet) is swept along its track as the MPC sees it
+        (``vessel_axes``: its ellipse inflated by the hull padding and the traffic margin). A
+        path point is in conflict when the boat, going on at cruise speed or at its speed now,
+        would be there, give or take the time its reference points take to pass and
+        ``traffic_lag``, while the vessel covers it. With a conflict ahead the boat is to stop
+        with the bow's reference point 1 m short of the first point the vessel will still cover
+        (:meth:`targets`: the terminal target no farther, the velocity reference and the surge
+        ahead braking to it at half ``stop_decel``; backing and crabbing stay free, so that it
+        can still dodge). A yield is not begun when the boat is already too close to stop
+        there, and none is made once the boat is inside the vessel's zone: the MPC dodges.
+        """
+        tr, best, who = self.route.tracker, None, None
+        moving = [(i, t) for i, t in enumerate(snap.traffic)
+                  if math.hypot(*t.velocity) >= self.config.stopped_speed]
+        ss = np.arange(self.s, min(self.s + self.GIVE_WAY_LOOKAHEAD, tr.length), 1.0)
+        if moving and len(ss) >= 2:
+            pts = tr.point_at(ss)
+            speed_now = float(np.hypot(*snap.nu[:2]))
+            for i, t in moving:
+                name = t.name or f"vessel {i}"
+                stop = self._stop_short_of(t, name, ss, pts, speed_now)
+                if stop is not None and (best is None or stop < best):
+                    best, who = stop, name
+        self._note_give_way(snap.t, who)
+        return best
+
+    def _stop_short_of(self, t: Traffic, name: str, ss, pts, speed_now: float) -> float | None:
+        """m along the path where the boat stops for vessel ``t`` (:meth:`_give_way`), or None;
+        ``pts`` are the path's points at arc lengths ``ss`` ahead."""
+        cfg, v = self.config, self.scenario.vessel
+        t0, t1, covered = geometry.ellipse_crossing_times(pts, t.center, t.velocity,
+                                                          self._vessel_axes(t), t.heading)
+        ahead = covered & (t1 > 0.0)  # points it covers now or will
+        if not np.any(ahead):
+            return None
+        k0 = int(np.argmax(ahead))
+        d = pts[k0 + 1] - pts[k0] if k0 + 1 < len(pts) else pts[k0] - pts[k0 - 1]
+        crossing = abs(math.sin(math.atan2(t.velocity[1], t.velocity[0]) - math.atan2(d[1], d[0])))
+        if crossing < math.sin(self.GIVE_WAY_CROSSING) or k0 == 0:
+            return None  # along the path (overtaking, oncoming), or in its zone already: the MPC dodges
+        fast, slow = max(v.cruise_speed, speed_now, 1e-3), max(min(speed_now, v.cruise_speed), 0.1)
+        slack = (v.length / 3) / fast + cfg.traffic_lag
+        if not np.any(ahead & (t0 <= (ss - self.s) / slow + slack) & (t1 >= (ss - self.s) / fast - slack)):
+            return None  # the boat passes ahead of it, or behind
+        room = float(ss[k0] - self.s) - (v.length / 3 + 1.0)  # the bow's reference point 1 m short
+        if name != self._giving_way and speed_now ** 2 > cfg.stop_decel[0] * max(room, 0.0):
+            return None  # too close to stop short of it at half stop_decel: pass on (a yield goes on)
+        return self.s + max(room, 0.0)
+
+    def _note_give_way(self, t: float, who: str | None) -> None:
+        if who != self._giving_way:
+            if who is not None:
+                self.note(t, "give_way", f"{who} crosses the path ahead: stop short of it and let it pass")
+            else:
+                self.note(t, "give_way", "the way ahead is clear")
+            self._giving_way = who
 
     # -- progress ---------------------------------------------------------------------------
     def _progress(self, eta) -> float:
@@ -285,6 +369,9 @@ class Supervisor:
             self._best_t = None  # waiting for the way to clear is not being stuck
             if self._hold_since is not None and t - self._hold_since >= cfg.boxed_in_after:
                 self._give_up(t, "boxed_in", f"held {t - self._hold_since:.0f} s with no way through")
+            return
+        if self._yielding:
+            self._best_t = None  # waiting for a crossing vessel to pass is not being stuck either
             return
         goal = self.scenario.goal.pose
         if math.hypot(snap.eta[0] - goal[0], snap.eta[1] - goal[1]) < 1.0:
