@@ -6,6 +6,7 @@
 The runs are ``autoberth.berths.variants(scenario, starts, seed)``: a berth ``offset`` m off every
 obstacle face at least a hull long, in both headings, each from ``starts`` random start poses
 (seeded, so the same arguments give the same runs). Each run is docked on the kinematic plant
+(``--plant dynamic`` or ``can``: that plant, calm, with ``MpcConfig.for_plant``'s settings)
 with PANOC (reproducible: PANOC stops on its tolerance or iteration cap, never on the clock).
 One progress line per run on stdout, then a summary line with the counts (a run is *clean*
 when it docked without contact, held the margin, ``min_margin_clearance_m`` >= 0, and kept
@@ -87,7 +88,8 @@ def _why(run, m: dict, clean: bool) -> str:
 
 
 def run_sweep(scenario, starts: int, seed: int, offset: float, out_csv: Path | None,
-              save_failures: Path | None = None, limit: int | None = None) -> Counter:
+              save_failures: Path | None = None, limit: int | None = None,
+              plant: str = "kinematic") -> Counter:
     runs = list(berths.variants(scenario, starts=starts, seed=seed, offset=offset))
     if limit is not None:
         runs = runs[:limit]
@@ -102,7 +104,7 @@ def run_sweep(scenario, starts: int, seed: int, offset: float, out_csv: Path | N
     try:
         for i, sc in enumerate(runs, 1):
             t0 = time.perf_counter()
-            run = autoberth.dock(sc)
+            run = autoberth.dock(sc, plant=plant)
             wall = time.perf_counter() - t0
             m = run.metrics()
             over = (m["top_speed_mps"] or 0.0) > sc.harbor.speed_limit + 1e-9
@@ -165,6 +167,8 @@ def main(argv=None) -> int:
     ap.add_argument("--save-failures", type=Path, default=None,
                     help="folder for the outputs of every run that does not dock cleanly")
     ap.add_argument("--limit", type=int, default=None, help="only the first N runs (for a quick look)")
+    ap.add_argument("--plant", choices=("kinematic", "dynamic", "can"), default="kinematic",
+                    help="the plant every run docks on (default kinematic)")
     args = ap.parse_args(argv)
     if args.starts < 1:
         ap.error("--starts must be >= 1")
@@ -175,7 +179,7 @@ def main(argv=None) -> int:
         return 2
     t0 = time.perf_counter()
     c = run_sweep(scenario, args.starts, args.seed, args.offset, args.out, args.save_failures,
-                  args.limit)
+                  args.limit, args.plant)
     reasons = ", ".join(f"{k[7:]} {v}" for k, v in sorted(c.items()) if k.startswith("reason:"))
     n = c["runs"]
     pct = 100.0 * c["docked"] / n if n else 0.0
