@@ -186,8 +186,9 @@ def test_a_stern_first_berth_stages_then_backs_in():
 
 
 def test_a_lagging_boat_closes_on_an_obstacle_slowly_and_runs_along_it_faster(small, supervisor):
-    """``slow_zone_along`` (the dynamic plant's settings): the slow zone bounds the speed towards
-    an obstacle, the gentler zone the whole speed; without it the slow zone bounds every motion."""
+    """``slow_zone_along`` (the dynamic plant's settings): in transit and on the legs the slow
+    zone bounds the speed towards an obstacle, the gentler zone the whole speed; turning (the
+    staging turn, a turn back) and without it, the slow zone bounds every motion."""
     from autoberth import planner
 
     config = MpcConfig(slow_zone=(2.0, 0.25, 0.05), slow_zone_along=(1.5, 0.5, 0.1))
@@ -208,6 +209,17 @@ def test_a_lagging_boat_closes_on_an_obstacle_slowly_and_runs_along_it_faster(sm
     assert cap(lagging, beside, np.array([0.0, -0.3, 0.0])) == pytest.approx(0.25)  # crabbing towards it
     for eta, nu in ((beside, ahead), (facing, ahead), (beside, np.zeros(3))):
         assert cap(supervisor, eta, nu) == pytest.approx(0.5)  # the kinematic plant's: every motion alike
+    assert lagging.mode == "transit"
+    turning = Supervisor(small, config, Route.from_path(path, small))
+    h = turning.route.tracker.heading_at(0.0)
+    turning.targets(Snapshot(t=0.0, eta=np.array([*small.start[:2], h + np.pi]), nu=np.zeros(3)))
+    assert turning.mode == "turn"  # pointing back along its path: it stops and turns
+    for eta, nu in ((beside, ahead), (facing, ahead), (beside, np.zeros(3))):
+        assert cap(turning, eta, nu) == pytest.approx(0.25)  # turning: every motion alike
+    lagging.s = lagging.route.tracker.length  # at the end of the path: on the approach leg,
+    assert lagging.mode == "approach"  # which runs along the pier: as in transit
+    assert cap(lagging, beside, ahead) == pytest.approx(0.5)
+    assert cap(lagging, facing, ahead) == pytest.approx(0.25)
 
 
 def test_a_lagging_boat_gives_way_to_a_vessel_crossing_its_path_and_goes_on_once_it_has_passed(small, supervisor):

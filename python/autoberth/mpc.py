@@ -75,10 +75,11 @@ class MpcConfig:
     # Speed caps (Supervisor.speed_cap): a slow zone (clearance d0 m, v0 m/s there, braking at
     # a m/s^2 beyond) and a berthing speed (v0 m/s at the berth, braking at a m/s^2).
     slow_zone: tuple[float, float, float] = (1.5, 0.5, 0.1)
-    # None: the slow zone bounds the whole speed. Else ``slow_zone`` bounds only the speed of
-    # closing on the obstacle (the component of the motion towards it) and this one, a gentler
-    # zone of the same form, the whole speed: a boat that lags its commands overshoots towards
-    # an obstacle, not along it.
+    # None: the slow zone bounds the whole speed. Else, in transit and on the legs,
+    # ``slow_zone`` bounds only the speed of closing on the obstacle (the component of the
+    # motion towards it) and this one, a gentler zone of the same form, the whole speed: a boat
+    # that lags its commands overshoots towards an obstacle, not along it. Turning (the staging
+    # turn, a turn back) the slow zone bounds the whole speed still.
     slow_zone_along: tuple[float, float, float] | None = None
     berthing: tuple[float, float] = (0.15, 0.05)
     approach_decel: float = 0.05  # m/s^2: the velocity reference brakes to a stop at this rate
@@ -161,9 +162,9 @@ class MpcConfig:
         d = plant_settings(vessel, base)
         # a real boat lags its commands (the rig's tracking, a shift through neutral): near
         # obstacles it closes on them at half the slow zone's speed and braking rate, from 0.5 m
-        # farther out (along them it keeps the kinematic slow zone), and gets half the berthing
-        # speed and its braking rate (it overshoots the berth otherwise); its approach keeps
-        # PLANT_APPROACH_BUFFER where the harbor leaves room
+        # farther out (along them, but for turns, it keeps the kinematic slow zone), and gets
+        # half the berthing speed and its braking rate (it overshoots the berth otherwise); its
+        # approach keeps PLANT_APPROACH_BUFFER where the harbor leaves room
         d0, v0, a0 = base.slow_zone
         b0, b1 = base.berthing
         return replace(base, weights={**base.weights, **d["weights"]}, stop_decel=d["stop_decel"],

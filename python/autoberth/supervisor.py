@@ -66,6 +66,9 @@ def wrap(a: float) -> float:
 
 
 _LEG_MODE = {"bow": "approach", "stern": "astern", "side": "sideways"}
+# the modes in which the boat turns near what is beside it: there a lagging boat's slow zone
+# bounds its whole speed (_SpeedCaps)
+_TURNING = (Mode.STAGING, Mode.TURN)
 
 
 @dataclass(frozen=True, eq=False)
@@ -251,7 +254,8 @@ class Supervisor:
         if self._hold_pose is not None:
             self.time_held += self.dt
         self._point = None
-        cap = self._caps.cap(snap)  # before the targets: a leg's target stays within its reach
+        # before the targets: a leg's target stays within its reach
+        cap = self._caps.cap(snap, closing_only=self.mode not in _TURNING)
         self.s = self.route.tracker.project(snap.eta[:2], s_hint=self.s)
         s_stop = self._give_way(snap) if self.config.give_way else None
         self._check_heading(snap.eta, snap.t)
@@ -287,7 +291,7 @@ class Supervisor:
 
     def speed_cap(self, snap: Snapshot) -> float:
         """m/s: the bound on |u|, |v| and their norm at ``snap`` (see :class:`_SpeedCaps`)."""
-        return self._caps.cap(snap)
+        return self._caps.cap(snap, closing_only=self.mode not in _TURNING)
 
     GIVE_WAY_LOOKAHEAD = 60.0  # m of path ahead checked for crossing traffic
     GIVE_WAY_CROSSING = math.radians(45.0)  # a vessel crosses when its track is this far off the path's
@@ -701,10 +705,12 @@ class _SpeedCaps:
     Each is a braking curve ``sqrt(v0^2 + 2 a d)``: ``v0`` at distance ``d0``, rising with the
     distance as braking at ``a`` allows, so the bound never drops faster than a boat at the
     bound can slow (the MPC's box shrinks smoothly as the boat closes in). With
-    ``MpcConfig.slow_zone_along`` the slow zone bounds only the speed of closing on each
-    obstacle (the last command's velocity over ground towards the obstacle's nearest point;
-    at rest every direction counts as towards it), and the ``slow_zone_along`` curve the whole
-    speed.
+    ``MpcConfig.slow_zone_along`` (``closing_only``: in transit and on the legs) the slow zone
+    bounds only the speed of closing on each obstacle (the last command's velocity over ground
+    towards the obstacle's nearest point; at rest every direction counts as towards it), and
+    the ``slow_zone_along`` curve the whole speed. In the staging turn and a turn back the slow
+    zone bounds the whole speed: a turning hull swings its ends towards what is beside it, and
+    a lagging boat whose commands reverse there overshoots every way.
     """
 
     def __init__(self, scenario: Scenario, config):
@@ -721,7 +727,7 @@ class _SpeedCaps:
 
     cap_now = math.inf  # the last cap computed
 
-    def cap(self, snap: Snapshot) -> float:
+    def cap(self, snap: Snapshot, closing_only: bool = True) -> float:
         cfg, sc = self.config, self.scenario
         v = sc.vessel
         harbor = snap.harbor if snap.harbor is not None else sc.harbor
@@ -730,7 +736,7 @@ class _SpeedCaps:
         shapes = list(self._obstacles(harbor))
         shapes += [geometry.traffic_ellipse(tr, 0.0) for tr in snap.traffic
                    if math.hypot(*tr.velocity) < cfg.stopped_speed]
-        along = cfg.slow_zone_along
+        along = cfg.slow_zone_along if closing_only else None
         if along is None:
             if shapes:
                 cap = min(cap, _braking(cfg.slow_zone, min(float(o.distance(hull)) for o in shapes)))
