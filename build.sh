@@ -37,7 +37,11 @@ PYEOF
   log "building the Rust solver (release)"
   local cargo_flags=()
   [ -f rust/autoberth-solver/Cargo.lock ] && cargo_flags+=(--locked)
-  VIRTUAL_ENV="$PWD/$VENV" PATH="$PWD/$VENV/bin:$PATH" \
+  # For this machine's CPU (the extension is built where it runs and never shipped): wider
+  # vector instructions for the evaluator's loops, the same IEEE arithmetic (Rust never fuses a
+  # multiply and an add by itself), so the iterates are bit for bit a generic build's. A
+  # RUSTFLAGS of your own (even empty, for a portable build) replaces it.
+  RUSTFLAGS=${RUSTFLAGS-"-C target-cpu=native"} VIRTUAL_ENV="$PWD/$VENV" PATH="$PWD/$VENV/bin:$PATH" \
     "$VENV/bin/maturin" develop --release --quiet "${cargo_flags[@]}" 2>&1 \
     | grep -vE "^(warning: icasadi|Requirement already satisfied|📦|🔗|🐍|💻|✏️|🛠|🍹|📡)" >&2 || true
   "$VENV/bin/python" -c "import autoberth._solver as s; assert s.build_profile() == 'release', s.build_profile()" \

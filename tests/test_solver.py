@@ -274,6 +274,17 @@ def test_release_build():
     assert ext.build_profile() == "release"
 
 
+def test_built_for_this_cpu_unless_rustflags_say_otherwise():
+    """build.sh compiles the extension with -C target-cpu=native (a RUSTFLAGS of one's own
+    replaces it), and the extension reports the flags it was built with."""
+    import os
+
+    if "RUSTFLAGS" in os.environ:
+        assert ext.RUSTFLAGS == " ".join(os.environ["RUSTFLAGS"].split())
+    else:
+        assert ext.RUSTFLAGS == "-C target-cpu=native"
+
+
 def test_sizes_match_the_formulation():
     assert ext.N_DECISION == FORM.sizes.n_decision == NU * SIZES.horizon
     assert ext.N_PARAMETERS == LAY.size

@@ -9,7 +9,7 @@ from typing import Final, Literal, TypedDict, final
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Solver", "SolveResult", "build_profile", "ENGINE_VERSION", "N_DECISION", "N_PARAMETERS",
+__all__ = ["Solver", "SolveResult", "build_profile", "ENGINE_VERSION", "RUSTFLAGS", "N_DECISION", "N_PARAMETERS",
            "SIZES"]
 
 _BackendName = Literal["native", "casadi"]
@@ -20,6 +20,7 @@ N_DECISION: Final[int]
 N_PARAMETERS: Final[int]
 #: The optimization_engine version linked in (read from Cargo.lock at build time).
 ENGINE_VERSION: Final[str]
+RUSTFLAGS: Final[str]  # the compiler flags of this build (build.sh: -C target-cpu=native)
 class _Sizes(TypedDict):
     """The fields of ``autoberth.ocp.Sizes``, so ``Sizes(**SIZES)`` type-checks."""
 

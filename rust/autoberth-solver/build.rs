@@ -1,10 +1,13 @@
-// Export the cargo profile to the crate, so Python can refuse to time a debug build; the
+// Export the cargo profile and the compiler flags to the crate, so Python can refuse to time a debug build; the
 // optimization_engine version actually locked (Cargo.lock), so provenance measures it rather
 // than repeating it; and where the generated parameter layout is (../../build/solver, beside
 // the crate as in the repository, also in the scaling study's per-size copies).
 fn main() {
     let profile = std::env::var("PROFILE").unwrap_or_else(|_| "unknown".into());
     println!("cargo:rustc-env=PROFILE={profile}");
+    // the compiler flags (build.sh: -C target-cpu=native unless RUSTFLAGS says otherwise)
+    let flags = std::env::var("CARGO_ENCODED_RUSTFLAGS").unwrap_or_default().replace('\x1f', " ");
+    println!("cargo:rustc-env=AUTOBERTH_RUSTFLAGS={flags}");
     let manifest = std::env::var("CARGO_MANIFEST_DIR").unwrap();
     let lock = std::fs::read_to_string(format!("{manifest}/Cargo.lock")).unwrap_or_default();
     let version = lock

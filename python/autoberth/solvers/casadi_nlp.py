@@ -55,8 +55,11 @@ symbolic). Warm-start pushes of 1e-6, 1e-8 or 1e-9 measured the same; 1e-8 is ke
 Compiled (``ipopt-ms-jit``, ``fatrop-jit``; ``jit=True``): the sized NLP is handed to the solver
 unexpanded (MX: each ``ocp`` piece and its derivatives once, called N times), every function
 the solver creates from it (f, g, grad f, jac g, the Lagrangian Hessian, the final multiplier
-gradient) is written to one C file by ``generate_dependencies``, compiled with ``gcc -O2 -fPIC
--shared`` and loaded (``nlpsol(name, plugin, "x.so")``). The library is cached in build/jit
+gradient) is written to one C file by ``generate_dependencies``, compiled with ``gcc -O3
+-march=native -fPIC -shared`` (``JIT_FLAGS``: the CPU's own instructions, as PANOC's extension
+is built; on 300 Krossholmen steps -march=native took the median from 5.4 to 4.7 ms (IPOPT-MS)
+and 4.7 to 3.9 ms (fatrop) against -O2 alone, -O3 over -O2 within 2 %) and loaded
+(``nlpsol(name, plugin, "x.so")``). The library is cached in build/jit
 (``AUTOBERTH_JIT_DIR``) under the sha256 of the C, the compiler and the flags: the same
 formulation and size always give the same file, compiled once per machine. casadi's own
 ``jit`` option has no disk cache (it recompiles in every process). Measured (``autoberth bench
@@ -135,7 +138,7 @@ def _check_options(who: str, *, tol, max_iter, mu_init, push=1e-8, options=None)
 JIT_DIR = Path(__file__).resolve().parents[3] / "build" / "jit"
 JIT_DIR_ENV = "AUTOBERTH_JIT_DIR"
 JIT_CC_ENV = "AUTOBERTH_JIT_CC"  # the C compiler command (default gcc)
-JIT_FLAGS = ("-O2", "-fPIC", "-shared")
+JIT_FLAGS = ("-O3", "-march=native", "-fPIC", "-shared")
 _JIT_SOURCE = "autoberth_nlp.c"  # fixed: the file name is the C symbols' prefix
 
 

@@ -514,6 +514,7 @@ fn _solver(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("N_DECISION", NZ)?;
     m.add("N_PARAMETERS", NP)?;
     m.add("ENGINE_VERSION", env!("ENGINE_VERSION"))?;
+    m.add("RUSTFLAGS", env!("AUTOBERTH_RUSTFLAGS"))?;
     let sizes = pyo3::types::PyDict::new(m.py());
     sizes.set_item("horizon", native::HORIZON)?;
     sizes.set_item("dt", native::DT)?;
