@@ -244,7 +244,8 @@ def _markdown(prov: dict, summary: dict, closed: dict, names: list[str], records
         return "—" if x is None else fmt.format(x)
 
     lines = ["# autoberth bench", "",
-             f"Build `{prov['build_profile']}` (`{prov.get('rustflags') or 'no RUSTFLAGS'}`), sizes {prov['sizes']}, PANOC {prov['panoc_settings']}, "
+             f"Build `{prov['build_profile']}` (`{prov.get('rustflags') or 'no RUSTFLAGS'}`), "
+             f"sizes {prov['sizes']}, PANOC {prov['panoc_settings']}, "
              f"casadi {prov['casadi']}, optimization_engine {prov['optimization_engine']}, CPU {prov['cpu']} "
              f"({prov['cores']} cores), OPENBLAS_NUM_THREADS={prov['OPENBLAS_NUM_THREADS']}, {prov['date']}.", "",
              "Paired: every solver gets PANOC's parameters and warm start of every step, one solver "

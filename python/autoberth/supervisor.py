@@ -66,8 +66,9 @@ def wrap(a: float) -> float:
 
 
 _LEG_MODE = {"bow": "approach", "stern": "astern", "side": "sideways"}
-# the modes in which the boat turns near what is beside it: there a lagging boat's slow zone
-# bounds its whole speed (_SpeedCaps)
+# the modes in which the boat turns near what is beside it (staging: the last stretch to the
+# staging point and the turn there; a turn back): there a lagging boat's slow zone bounds its
+# whole speed (_SpeedCaps)
 _TURNING = (Mode.STAGING, Mode.TURN)
 
 
@@ -708,8 +709,8 @@ class _SpeedCaps:
     ``MpcConfig.slow_zone_along`` (``closing_only``: in transit and on the legs) the slow zone
     bounds only the speed of closing on each obstacle (the last command's velocity over ground
     towards the obstacle's nearest point; at rest every direction counts as towards it), and
-    the ``slow_zone_along`` curve the whole speed. In the staging turn and a turn back the slow
-    zone bounds the whole speed: a turning hull swings its ends towards what is beside it, and
+    the ``slow_zone_along`` curve the whole speed. At the staging point (the last stretch to it
+    and the turn there) and in a turn back the slow zone bounds the whole speed: a turning hull swings its ends towards what is beside it, and
     a lagging boat whose commands reverse there overshoots every way.
     """
 

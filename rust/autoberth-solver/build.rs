@@ -1,7 +1,8 @@
-// Export the cargo profile and the compiler flags to the crate, so Python can refuse to time a debug build; the
-// optimization_engine version actually locked (Cargo.lock), so provenance measures it rather
-// than repeating it; and where the generated parameter layout is (../../build/solver, beside
-// the crate as in the repository, also in the scaling study's per-size copies).
+// Export to the crate the cargo profile, so Python can refuse to time a debug build; the
+// compiler flags and the optimization_engine version actually locked (Cargo.lock), so
+// provenance measures them rather than repeating them; and where the generated parameter
+// layout is (../../build/solver, beside the crate as in the repository, also in the scaling
+// study's per-size copies).
 fn main() {
     let profile = std::env::var("PROFILE").unwrap_or_else(|_| "unknown".into());
     println!("cargo:rustc-env=PROFILE={profile}");
