@@ -255,8 +255,7 @@ class Supervisor:
         if self._hold_pose is not None:
             self.time_held += self.dt
         self._point = None
-        # before the targets: a leg's target stays within its reach
-        cap = self._caps.cap(snap, closing_only=self.mode not in _TURNING)
+        cap = self.speed_cap(snap)  # before the targets: a leg's target stays within its reach
         self.s = self.route.tracker.project(snap.eta[:2], s_hint=self.s)
         s_stop = self._give_way(snap) if self.config.give_way else None
         self._check_heading(snap.eta, snap.t)
