@@ -694,7 +694,8 @@ class Supervisor:
 
 
 def _braking(zone, d: float) -> float:
-    """m/s: the braking curve of a slow zone ``(d0, v0, a)`` at clearance ``d`` m."""
+    """m/s: the braking curve ``(d0, v0, a)`` at distance ``d`` m: ``v0`` within ``d0``, then
+    as fast as braking at ``a`` allows (a slow zone; the berthing speed with ``d0`` = 0)."""
     return math.sqrt(zone[1] ** 2 + 2 * zone[2] * max(d - zone[0], 0.0))
 
 
@@ -748,20 +749,19 @@ class _SpeedCaps:
             speed = float(np.hypot(*w))
             for o in shapes:
                 d = float(o.distance(hull))
-                closing = _braking(cfg.slow_zone, d)
-                if closing >= cap and _braking(along, d) >= cap:
+                closing, bound = _braking(cfg.slow_zone, d), _braking(along, d)
+                if closing >= cap and bound >= cap:
                     continue
                 toward = 1.0  # at rest, or touching: every direction is towards it
                 if speed > 1e-3 and d > 1e-6:
                     p_hull, p_obs = shapely.ops.nearest_points(hull, o)
                     n = np.array([p_obs.x - p_hull.x, p_obs.y - p_hull.y]) / d
                     toward = float(np.dot(w, n)) / speed
-                bound = _braking(along, d)
                 if toward > 0.0:
                     bound = min(bound, closing / toward)
                 cap = min(cap, bound)
         goal = sc.goal.pose
         d = math.hypot(snap.eta[0] - goal[0], snap.eta[1] - goal[1])
-        cap = min(cap, math.sqrt(cfg.berthing[0] ** 2 + 2 * cfg.berthing[1] * d))
+        cap = min(cap, _braking((0.0, *cfg.berthing), d))
         self.cap_now = cap
         return cap
