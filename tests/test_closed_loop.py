@@ -172,6 +172,35 @@ def test_a_turn_back_that_cannot_finish_is_given_up_and_not_retried_at_once(smal
     assert sup.targets(_at(130.0, back)).mode is Mode.TURN and sup.turn_backs == 2
 
 
+def test_a_turn_back_waits_for_room_to_turn():
+    """Pointing back along its path 4 m off a pier face, the hull has no room to turn on the
+    spot either way: the boat goes on along the path, says so once, checks again a second
+    later, and turns where the footprint of the turn is clear."""
+    from autoberth import planner
+    from autoberth.approach import turn_room
+
+    sc = load_scenario(SCENARIOS / "shapes" / "t-pier.toml")  # the T's head: y 50..58, x 40..100
+    start = np.array([70.0, 62.0])
+    path = planner.plan_path(planner.padded_map(sc.harbor, sc.vessel), start, sc.goal.pose[:2])
+    sup = Supervisor(sc, MpcConfig(), Route.from_path(path, sc))
+    tr = sup.route.tracker
+
+    def back_at(xy):
+        return np.array([*xy, tr.heading_at(tr.project(np.asarray(xy), s_hint=sup.s)) + np.pi])
+
+    beside = back_at(start)
+    assert turn_room(sc, beside, float(beside[2] - np.pi))[1] is not None  # no room either way
+    assert sup.targets(_at(1.0, beside)).mode is Mode.TRANSIT and sup.turn_backs == 0
+    deferred = [e for e in sup.log if e["event"] == "turn_back_deferred"]
+    assert len(deferred) == 1 and "no room to turn here" in deferred[0]["detail"]
+    assert sup.targets(_at(1.5, beside)).mode is Mode.TRANSIT  # not checked again yet
+    assert sup.targets(_at(2.0, beside)).mode is Mode.TRANSIT  # checked: still no room
+    assert len([e for e in sup.log if e["event"] == "turn_back_deferred"]) == 1  # said once
+    clear = back_at(start + [0.0, 12.0])  # 16 m off the face: room to turn
+    assert turn_room(sc, clear, float(clear[2] - np.pi))[1] is None
+    assert sup.targets(_at(3.0, clear)).mode is Mode.TURN and sup.turn_backs == 1
+
+
 def test_a_stern_first_berth_stages_then_backs_in():
     sc = load_scenario(SCENARIOS / "reverse-berth.toml")
     run = simulate(replace(sc, goal=replace(sc.goal, approach="stern")))

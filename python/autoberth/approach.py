@@ -43,7 +43,7 @@ from shapely.geometry import Polygon as ShapelyPolygon
 from . import geometry, planner
 from .scenario import Harbor, Scenario
 
-__all__ = ["Approach", "ApproachPlan", "KINDS", "berth_requirements", "plan_approach", "route_maps"]
+__all__ = ["Approach", "ApproachPlan", "KINDS", "berth_requirements", "plan_approach", "route_maps", "turn_room"]
 
 KINDS = ("bow", "stern", "side")
 #: body-frame direction of travel on the leg, per kind (side: set by which side the boat is on)
@@ -302,6 +302,14 @@ def _turn_at(check: _Checker, staging: np.ndarray, psi_from: float) -> tuple[flo
         if check.turn(staging[:2], psi_from, alt) is None:
             return alt, None
     return turn, why
+
+
+def turn_room(scenario: Scenario, eta, psi_to: float, buffer: float = HULL_BUFFER) -> tuple[float, str | None]:
+    """The turn on the spot at pose ``eta`` to heading ``psi_to`` (the short way round, or the
+    long way when only that has room) and None, or what the real hull comes too close to
+    either way: the check of the staging turn, on the scenario's harbor."""
+    check = _checker(scenario, scenario.harbor, buffer)
+    return _turn_at(check, np.array([eta[0], eta[1], psi_to], float), float(eta[2]))
 
 
 def _without_stub(path: np.ndarray, shortest: float) -> np.ndarray:

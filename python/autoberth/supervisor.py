@@ -41,7 +41,7 @@ import shapely.ops
 from shapely.geometry import Polygon as ShapelyPolygon
 
 from . import geometry
-from .approach import DIRECT, Approach, ApproachPlan
+from .approach import DIRECT, Approach, ApproachPlan, turn_room
 from .ocp import WEIGHT_NAMES, weights_vector
 from .planner import PathTracker
 from .scenario import Scenario, Traffic
@@ -194,6 +194,7 @@ class Supervisor:
         self._hold_pose: np.ndarray | None = None
         self._turn: _Turn | None = None
         self._turn_since = -np.inf  # when the current (or last) turn back began
+        self._deferred: tuple[float, str] | None = None  # (when, why) a turn back last had no room
         self._last_replan = -np.inf
         self._blocked_since: float | None = None
         self._avoided: tuple[int, ...] = ()  # traffic the current route plans around
@@ -594,12 +595,38 @@ class Supervisor:
         in_transit = self._remaining() > self.approach and not (
             self.staged and (self.route.astern or self.route.staged_leg))
         retry_ok = t - self._turn_since >= 2 * cfg.turn_back_timeout
-        if in_transit and retry_ok and self._hold_pose is None and abs(off) > math.radians(cfg.turn_back_deg):
-            self._turn = _Turn(direction=1 if off >= 0 else -1, spot=np.array(eta[:2], float))
-            self.turn_backs += 1
-            self._turn_since = t
-            self.note(t, "turn_back", f"heading {math.degrees(abs(off)):.0f}° off the path: stop and "
-                                      f"turn to {'port' if self._turn.direction > 0 else 'starboard'}")
+        if not (in_transit and retry_ok and self._hold_pose is None and abs(off) > math.radians(cfg.turn_back_deg)):
+            self._deferred = None
+            return
+        turn = self._turn_room(eta, off, t)
+        if turn is None:
+            return
+        self._turn = _Turn(direction=1 if turn >= 0 else -1, spot=np.array(eta[:2], float))
+        self.turn_backs += 1
+        self._turn_since, self._deferred = t, None
+        self.note(t, "turn_back", f"heading {math.degrees(abs(off)):.0f}° off the path: stop and "
+                                  f"turn to {'port' if self._turn.direction > 0 else 'starboard'}")
+
+    TURN_ROOM_EVERY = 1.0  # s between the footprint checks of a turn back that has no room yet
+
+    def _turn_room(self, eta: np.ndarray, off: float, t: float) -> float | None:
+        """The turn (rad) a turn back makes here, or None while there is no room for it.
+
+        The real hull's footprint through the turn, the short way round or else the long way,
+        must keep the harbor's clearances (``approach``'s checks, as for the staging turn). A
+        boat that has no room goes on along its path, pointing the wrong way, and tries again
+        every ``TURN_ROOM_EVERY`` s: turning on the spot beside a pier only pins the hull
+        against it until the turn times out."""
+        if self._deferred is not None and t - self._deferred[0] < self.TURN_ROOM_EVERY - 1e-9:
+            return None
+        turn, why = turn_room(self.scenario, eta, float(eta[2] + off))
+        if why is None:
+            return turn
+        if self._deferred is None:
+            self.note(t, "turn_back_deferred", f"heading {math.degrees(abs(off)):.0f}° off the path, "
+                                               f"no room to turn here ({why}): go on along the path")
+        self._deferred = (t, why)
+        return None
 
     # -- re-planning ------------------------------------------------------------------------
     def replan_request(self, snap: Snapshot, map_changed: bool) -> ReplanRequest | None:
