@@ -251,6 +251,69 @@ def test_a_lagging_boat_closes_on_an_obstacle_slowly_and_runs_along_it_faster(sm
     assert cap(lagging, facing, ahead) == pytest.approx(0.25)
 
 
+def test_a_lagging_boat_moves_over_for_an_overtaking_vessel_and_back_once_it_is_past(small):
+    """``MpcConfig.give_way`` (the dynamic plant's settings): a faster vessel coming up from
+    astern whose zone covers the boat's line moves the path window and the target to the side
+    away from it until the line clears its zone (``Targets.lane_offset``), within the free
+    water; not a slower vessel, one far astern, one whose zone clears the line already, one
+    past the bow, nor on the kinematic plant."""
+    from autoberth import planner
+    from autoberth.problem import ProblemSpec, build_map, build_parameters
+    from autoberth.scenario import Traffic
+    from shapely.geometry import LineString
+
+    config = MpcConfig(give_way=True, traffic_buffer=2.0, traffic_lag=1.5)
+    path = planner.plan_path(planner.padded_map(small.harbor, small.vessel), small.start[:2],
+                             small.goal.pose[:2])
+    route = Route.from_path(path, small)
+    tr = route.tracker
+    h = tr.heading_at(0.0)
+    e, n = np.array([np.cos(h), np.sin(h)]), np.array([-np.sin(h), np.cos(h)])
+    spec = ProblemSpec.of(small, config)
+    here = np.array(small.start[:2], float)
+    cruise = np.array([small.vessel.cruise_speed, 0.0, 0.0])
+
+    def vessel(behind, right, speed=3.0):
+        return Traffic(center=tuple(here - behind * e - right * n), velocity=tuple(speed * e),
+                       semi_axes=(6.0, 2.0), heading=float(h))
+
+    def targets(traffic, cfg=config, sup=None, t=0.0):
+        sup = sup or Supervisor(small, cfg, route, vessel_axes=spec.mpc_axes)
+        return sup, sup.targets(Snapshot(t=t, eta=np.array([*here, h]), nu=cruise, traffic=traffic))
+
+    overtaker = vessel(30.0, 2.0)  # 2 m to starboard of the line, 1.5 m/s faster
+    b = spec.mpc_axes(overtaker)[1]
+    sup, tg = targets((overtaker,))
+    assert tg.lane_offset == pytest.approx(b - 2.0)  # to port, until the line clears its zone
+    assert sup.log[-1]["event"] == "keep_clear" and "overtakes: move over" in sup.log[-1]["detail"]
+    # the target and the window move over with it
+    plain = replace(tg, lane_offset=0.0)
+    mpc_map = build_map(small.harbor, small)
+    moved, base = (spec.layout.unpack(build_parameters(Snapshot(t=0.0, eta=np.array([*here, h]), nu=cruise,
+                                                                traffic=(overtaker,)), x, mpc_map, spec))
+                   for x in (tg, plain))
+    assert np.allclose((moved["path"] - base["path"])[:2] @ n, b - 2.0)
+    assert (tg.eta_f[:2] - targets(())[1].eta_f[:2]) @ n == pytest.approx(b - 2.0, abs=0.3)
+    # on the other side, the other way
+    assert targets((vessel(30.0, -2.0),))[1].lane_offset == pytest.approx(-(b - 2.0))
+    # once its zone is past the bow: back on the path
+    past = vessel(-(spec.mpc_axes(overtaker)[0] + small.vessel.length / 2 + 1.0), 2.0)
+    _, tg2 = targets((past,), sup=sup, t=0.25)
+    assert tg2.lane_offset == 0.0 and sup.log[-1]["detail"] == "the overtaking vessel is past: back on the path"
+    for others in ((vessel(30.0, 2.0, speed=1.2),),  # slower than the boat
+                   (vessel(200.0, 2.0),),  # far astern: 30 s and more away
+                   (vessel(30.0, b + 2.0),)):  # its zone clears the line
+        assert targets(others)[1].lane_offset == 0.0
+    assert targets((overtaker,), cfg=MpcConfig())[1].lane_offset == 0.0  # the kinematic plant
+    # the free water bounds it: a zone 40 m wide would push the boat out of the harbor; it
+    # moves over only as far as the window stays in the padded map's free water
+    wide = Traffic(center=tuple(here - 30.0 * e + 0.5 * n), velocity=tuple(3.0 * e), semi_axes=(6.0, 40.0),
+                   heading=float(h))
+    sup3, tg3 = targets((wide,))
+    assert -40.0 < tg3.lane_offset < 0.0
+    assert sup3._free.covers(LineString(tr.window(0.0, 8, sup3.lookahead / 7, tg3.lane_offset)))
+
+
 def test_a_lagging_boat_gives_way_to_a_vessel_crossing_its_path_and_goes_on_once_it_has_passed(small, supervisor):
     """``MpcConfig.give_way`` (the dynamic plant's settings): a vessel that will be on the path
     ahead when the boat gets there stops it short of the vessel's zone (the surge ahead and the

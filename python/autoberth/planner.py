@@ -591,15 +591,23 @@ class PathTracker:
         i = min(max(i, 0), len(self._len) - 1)
         return float(math.atan2(self._d[i, 1], self._d[i, 0]))
 
-    def window(self, s, n_points: int, spacing: float) -> np.ndarray:
-        """``n_points`` points at s, s + spacing, ...; past the end the last point repeats."""
+    def window(self, s, n_points: int, spacing: float, offset: float = 0.0) -> np.ndarray:
+        """``n_points`` points at s, s + spacing, ...; past the end the last point repeats.
+        ``offset`` m moves each point to the left of the path (its segment's normal)."""
         if (isinstance(n_points, (bool, np.bool_)) or not isinstance(n_points, (int, np.integer))
                 or n_points < 1):
             raise ValueError(f"n_points must be an integer >= 1, got {n_points!r}")
         if not (_is_number(spacing) and spacing >= 0):
             raise ValueError(f"spacing must be a finite number >= 0, got {spacing!r}")
+        if not _is_number(offset):
+            raise ValueError(f"offset must be a finite number, got {offset!r}")
         s = float(_arc(s))
-        return self.point_at(s + float(spacing) * np.arange(n_points))
+        ss = s + float(spacing) * np.arange(n_points)
+        pts = self.point_at(ss)
+        if offset:
+            h = np.array([self.heading_at(x) for x in ss])
+            pts = pts + float(offset) * np.column_stack([-np.sin(h), np.cos(h)])
+        return pts
 
     def remaining(self, s) -> float:
         """Arc length left from s to the end of the path."""

@@ -268,7 +268,8 @@ def build_parameters(snap: Snapshot, targets: Targets, mpc_map: MpcMap, spec: Pr
         static=mpc_map.static.slots(order, sizes.n_static),
         moving=moving_slots(snap, spec, sizes),
         path=(np.tile(targets.point, (sizes.n_path, 1)) if targets.point is not None
-              else targets.route.tracker.window(targets.s, sizes.n_path, spec.path_spacing)))
+              else targets.route.tracker.window(targets.s, sizes.n_path, spec.path_spacing,
+                                                targets.lane_offset)))
 
 
 def capped_bounds(spec: ProblemSpec, speed_cap: float, surge_max: float = math.inf

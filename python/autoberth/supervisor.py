@@ -139,6 +139,8 @@ class Targets:
     point: np.ndarray | None = None  # (2,): the path window collapsed onto this point (every
     # stage pulled towards it, not only the last): the berth in the final metres, the staging
     # point while turning there
+    lane_offset: float = 0.0  # m to the left of the path that the window and target move
+    # (keeping clear of an overtaking vessel: Supervisor._keep_clear)
 
 
 @dataclass(frozen=True)
@@ -204,6 +206,7 @@ class Supervisor:
         self._excluded: list[tuple[str, float]] = []  # approaches that got stuck
         self._hold_since: float | None = None
         self._giving_way, self._yielding = None, False  # the vessel given way to; it bounds the surge
+        self._keeping_clear: str | None = None  # the overtaking vessel moved over for
         self._near_since: float | None = None  # since when the boat is within 1 m of the berth
         self._stuck_pending = False
         self._caps = _SpeedCaps(scenario, config)
@@ -276,6 +279,10 @@ class Supervisor:
                 eta_f = np.array([*tr.point_at(s_stop), eta_f[2]])
             surge_max = math.sqrt(2.0 * 0.5 * self.config.stop_decel[0] * max(s_stop - self.s, 0.0))
             nu_ref = np.array([float(np.clip(nu_ref[0], -surge_max, surge_max)), nu_ref[1], nu_ref[2]])
+        lane = self._keep_clear(snap) if self.config.give_way and mode is Mode.TRANSIT else 0.0
+        if lane:
+            h = self.route.tracker.heading_at(self.route.tracker.project(eta_f[:2], s_hint=self.s))
+            eta_f = np.array([eta_f[0] - lane * math.sin(h), eta_f[1] + lane * math.cos(h), eta_f[2]])
         # waiting for a crossing vessel to pass is not being stuck
         self._yielding = surge_max < self.scenario.vessel.cruise_speed
         if mode != self._reported:
@@ -288,11 +295,81 @@ class Supervisor:
             nu_ref = np.array([float(np.clip(nu_ref[0], -cap, cap)), float(np.clip(nu_ref[1], -cap, cap)),
                                nu_ref[2]])
         return Targets(mode=mode, eta_f=eta_f, nu_ref=nu_ref, weights=weights, route=self.route,
-                       s=self.s, speed_cap=cap, point=self._point, surge_max=surge_max)
+                       s=self.s, speed_cap=cap, point=self._point, surge_max=surge_max,
+                       lane_offset=lane)
 
     def speed_cap(self, snap: Snapshot) -> float:
         """m/s: the bound on |u|, |v| and their norm at ``snap`` (see :class:`_SpeedCaps`)."""
         return self._caps.cap(snap, closing_only=self.mode not in _TURNING)
+
+    KEEP_CLEAR_TIME = 30.0  # s: an overtaking vessel this close in time is kept clear of
+
+    def _keep_clear(self, snap: Snapshot) -> float:
+        """m to the left of the path that the boat moves over to let an overtaking vessel by.
+
+        A vessel under way along the path (its track within ``GIVE_WAY_CROSSING`` of the path's
+        direction) and faster along it than the boat, coming up from astern within
+        ``KEEP_CLEAR_TIME`` s or alongside, whose zone as the MPC sees it (``vessel_axes``:
+        inflated by the hull padding and the traffic margin) covers the boat's line: the boat
+        moves over to the side away from it, until its line is outside that zone, as far as the
+        free water allows, and keeps there until the vessel's zone is past its bow. The MPC
+        sees a vessel only within its horizon, and a lagging boat that dodges at the last
+        moment at speed asks for sway and yaw together, which the drives cannot give; moving
+        over early asks for neither."""
+        tr, v = self.route.tracker, self.scenario.vessel
+        h = tr.heading_at(self.s)
+        e, n = np.array([math.cos(h), math.sin(h)]), np.array([-math.sin(h), math.cos(h)])
+        here = tr.point_at(self.s)
+        u_now = float(snap.nu[0])
+        best, who = 0.0, None
+        for i, t in enumerate(snap.traffic):
+            speed = math.hypot(*t.velocity)
+            along = float(np.dot(t.velocity, e))
+            if speed < self.config.stopped_speed or along < math.cos(self.GIVE_WAY_CROSSING) * speed:
+                continue
+            closing = along - max(u_now, 0.0)
+            if closing <= 0.1:
+                continue  # not gaining on the boat
+            a, b = self._vessel_axes(t)
+            rel = np.asarray(t.center, float) - here
+            x, y = float(rel @ e), float(rel @ n)
+            if x - a > v.length / 2:
+                continue  # its zone is past the bow
+            gap = -x - a - v.length / 2  # m from its zone's front to the stern
+            if gap > closing * self.KEEP_CLEAR_TIME or abs(y) >= b:
+                continue  # far astern, or its zone clears the boat's line
+            side = -1.0 if y > 0 else 1.0
+            want = side * (b - abs(y))
+            got = self._free_offset(want)
+            if abs(got) > abs(best):
+                best, who = got, t.name or f"vessel {i}"
+        if (who is None) != (self._keeping_clear is None):
+            if who is not None:
+                self.note(snap.t, "keep_clear", f"{who} overtakes: move over {abs(best):.1f} m to "
+                                                f"{'port' if best > 0 else 'starboard'}")
+            else:
+                self.note(snap.t, "keep_clear", "the overtaking vessel is past: back on the path")
+        self._keeping_clear = who
+        return best
+
+    def _free_offset(self, want: float, steps: int = 8) -> float:
+        """The largest part of ``want`` (m to the left) for which the path window ahead, moved
+        over, stays in the planner's free water (bisection); ``want`` when there is no map."""
+        if self._free is None:
+            return want
+        tr, ahead = self.route.tracker, self.lookahead
+
+        def fits(o: float) -> bool:
+            pts = tr.window(self.s, 8, ahead / 7, o)
+            return bool(self._free.covers(LineString(pts)))
+
+        if fits(want):
+            return want
+        lo, hi = 0.0, 1.0
+        for _ in range(steps):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if fits(mid * want) else (lo, mid)
+        return lo * want
 
     GIVE_WAY_LOOKAHEAD = 60.0  # m of path ahead checked for crossing traffic
     GIVE_WAY_CROSSING = math.radians(45.0)  # a vessel crosses when its track is this far off the path's
