@@ -190,23 +190,20 @@ class Supervisor:
         self.horizon_time = sizes.horizon * sizes.dt
         self.base_weights = weights_vector(**config.full_weights())
         self.log: list[dict] = []
-        self.replans = 0
-        self.turn_backs = 0
-        self.time_held = 0.0
+        self.replans, self.turn_backs, self.time_held = 0, 0, 0.0
         self._hold_pose: np.ndarray | None = None
         self._turn: _Turn | None = None
-        self._turn_since = -np.inf  # when the current (or last) turn back began
-        self._deferred: tuple[float, str] | None = None  # (when, why) a turn back last had no room
-        self._last_replan = -np.inf
-        self._blocked_since: float | None = None
+        # when the current (or last) turn back began; (when, why) a turn back last had no room
+        self._turn_since, self._deferred = -np.inf, None
+        self._last_replan, self._blocked_since = -np.inf, None
         self._avoided: tuple[int, ...] = ()  # traffic the current route plans around
         self._reported: Mode | None = None
         self.verdict: str | None = None  # set when the run cannot dock: "stuck", "boxed_in"
         self.stuck = 0  # no-progress re-plans so far
         self._excluded: list[tuple[str, float]] = []  # approaches that got stuck
         self._hold_since: float | None = None
-        self._giving_way, self._yielding = None, False  # the vessel given way to; it bounds the surge
-        self._keeping_clear: str | None = None  # the overtaking vessel moved over for
+        # the vessel given way to (it bounds the surge), whether yielding, the vessel moved over for
+        self._giving_way, self._yielding, self._keeping_clear = None, False, None
         self._near_since: float | None = None  # since when the boat is within 1 m of the berth
         self._stuck_pending = False
         self._caps = _SpeedCaps(scenario, config)
@@ -279,10 +276,7 @@ class Supervisor:
                 eta_f = np.array([*tr.point_at(s_stop), eta_f[2]])
             surge_max = math.sqrt(2.0 * 0.5 * self.config.stop_decel[0] * max(s_stop - self.s, 0.0))
             nu_ref = np.array([float(np.clip(nu_ref[0], -surge_max, surge_max)), nu_ref[1], nu_ref[2]])
-        lane = self._keep_clear(snap) if self.config.give_way and mode is Mode.TRANSIT else 0.0
-        if lane:
-            h = self.route.tracker.heading_at(self.route.tracker.project(eta_f[:2], s_hint=self.s))
-            eta_f = np.array([eta_f[0] - lane * math.sin(h), eta_f[1] + lane * math.cos(h), eta_f[2]])
+        lane, eta_f = self._lane(snap, mode, eta_f)
         # waiting for a crossing vessel to pass is not being stuck
         self._yielding = surge_max < self.scenario.vessel.cruise_speed
         if mode != self._reported:
@@ -304,6 +298,15 @@ class Supervisor:
 
     KEEP_CLEAR_TIME = 30.0  # s: an overtaking vessel this close in time is kept clear of
 
+    def _lane(self, snap: Snapshot, mode: Mode, eta_f: np.ndarray) -> tuple[float, np.ndarray]:
+        """This step's lane offset (:meth:`_keep_clear`; transit with ``give_way`` only) and the
+        terminal target moved over by it."""
+        lane = self._keep_clear(snap) if self.config.give_way and mode is Mode.TRANSIT else 0.0
+        if lane:
+            h = self.route.tracker.heading_at(self.route.tracker.project(eta_f[:2], s_hint=self.s))
+            eta_f = np.array([eta_f[0] - lane * math.sin(h), eta_f[1] + lane * math.cos(h), eta_f[2]])
+        return lane, eta_f
+
     def _keep_clear(self, snap: Snapshot) -> float:
         """m to the left of the path that the boat moves over to let an overtaking vessel by.
 
@@ -316,41 +319,38 @@ class Supervisor:
         sees a vessel only within its horizon, and a lagging boat that dodges at the last
         moment at speed asks for sway and yaw together, which the drives cannot give; moving
         over early asks for neither."""
-        tr, v = self.route.tracker, self.scenario.vessel
+        tr = self.route.tracker
         h = tr.heading_at(self.s)
-        e, n = np.array([math.cos(h), math.sin(h)]), np.array([-math.sin(h), math.cos(h)])
-        here = tr.point_at(self.s)
-        u_now = float(snap.nu[0])
+        frame = (tr.point_at(self.s), np.array([math.cos(h), math.sin(h)]), np.array([-math.sin(h), math.cos(h)]))
         best, who = 0.0, None
         for i, t in enumerate(snap.traffic):
-            speed = math.hypot(*t.velocity)
-            along = float(np.dot(t.velocity, e))
-            if speed < self.config.stopped_speed or along < math.cos(self.GIVE_WAY_CROSSING) * speed:
-                continue
-            closing = along - max(u_now, 0.0)
-            if closing <= 0.1:
-                continue  # not gaining on the boat
-            a, b = self._vessel_axes(t)
-            rel = np.asarray(t.center, float) - here
-            x, y = float(rel @ e), float(rel @ n)
-            if x - a > v.length / 2:
-                continue  # its zone is past the bow
-            gap = -x - a - v.length / 2  # m from its zone's front to the stern
-            if gap > closing * self.KEEP_CLEAR_TIME or abs(y) >= b:
-                continue  # far astern, or its zone clears the boat's line
-            side = -1.0 if y > 0 else 1.0
-            want = side * (b - abs(y))
-            got = self._free_offset(want)
+            want = self._overtaker_offset(t, frame, float(snap.nu[0]))
+            got = self._free_offset(want) if want else 0.0
             if abs(got) > abs(best):
                 best, who = got, t.name or f"vessel {i}"
         if (who is None) != (self._keeping_clear is None):
-            if who is not None:
-                self.note(snap.t, "keep_clear", f"{who} overtakes: move over {abs(best):.1f} m to "
-                                                f"{'port' if best > 0 else 'starboard'}")
-            else:
-                self.note(snap.t, "keep_clear", "the overtaking vessel is past: back on the path")
+            self.note(snap.t, "keep_clear", f"{who} overtakes: move over {abs(best):.1f} m to "
+                                            f"{'port' if best > 0 else 'starboard'}" if who is not None
+                      else "the overtaking vessel is past: back on the path")
         self._keeping_clear = who
         return best
+
+    def _overtaker_offset(self, t: Traffic, frame, u_now: float) -> float:
+        """m to the left that takes the boat's line out of vessel ``t``'s zone when ``t``
+        overtakes (:meth:`_keep_clear`), else 0; ``frame`` is the path's point at the boat and
+        its direction and left normal."""
+        here, e, n = frame
+        speed, along = math.hypot(*t.velocity), float(np.dot(t.velocity, e))
+        closing = along - max(u_now, 0.0)
+        if speed < self.config.stopped_speed or along < math.cos(self.GIVE_WAY_CROSSING) * speed or closing <= 0.1:
+            return 0.0  # stopped, crossing, or not gaining on the boat
+        a, b = self._vessel_axes(t)
+        rel = np.asarray(t.center, float) - here
+        x, y = float(rel @ e), float(rel @ n)
+        half = self.scenario.vessel.length / 2
+        if x - a > half or -x - a - half > closing * self.KEEP_CLEAR_TIME or abs(y) >= b:
+            return 0.0  # its zone is past the bow, far astern, or clear of the boat's line
+        return (-1.0 if y > 0 else 1.0) * (b - abs(y))
 
     def _free_offset(self, want: float, steps: int = 8) -> float:
         """The largest part of ``want`` (m to the left) for which the path window ahead, moved
