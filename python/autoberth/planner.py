@@ -591,6 +591,11 @@ class PathTracker:
         i = min(max(i, 0), len(self._len) - 1)
         return float(math.atan2(self._d[i, 1], self._d[i, 0]))
 
+    def normal_at(self, s) -> np.ndarray:
+        """The unit normal to the left of the segment at arc length s (see :meth:`heading_at`)."""
+        h = self.heading_at(s)
+        return np.array([-math.sin(h), math.cos(h)])
+
     def window(self, s, n_points: int, spacing: float, offset: float = 0.0) -> np.ndarray:
         """``n_points`` points at s, s + spacing, ...; past the end the last point repeats.
         ``offset`` m moves each point to the left of the path (its segment's normal)."""
@@ -605,8 +610,7 @@ class PathTracker:
         ss = s + float(spacing) * np.arange(n_points)
         pts = self.point_at(ss)
         if offset:
-            h = np.array([self.heading_at(x) for x in ss])
-            pts = pts + float(offset) * np.column_stack([-np.sin(h), np.cos(h)])
+            pts = pts + float(offset) * np.array([self.normal_at(x) for x in ss])
         return pts
 
     def remaining(self, s) -> float:

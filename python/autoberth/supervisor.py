@@ -303,8 +303,8 @@ class Supervisor:
         terminal target moved over by it."""
         lane = self._keep_clear(snap) if self.config.give_way and mode is Mode.TRANSIT else 0.0
         if lane:
-            h = self.route.tracker.heading_at(self.route.tracker.project(eta_f[:2], s_hint=self.s))
-            eta_f = np.array([eta_f[0] - lane * math.sin(h), eta_f[1] + lane * math.cos(h), eta_f[2]])
+            tr = self.route.tracker
+            eta_f = np.array([*(eta_f[:2] + lane * tr.normal_at(tr.project(eta_f[:2], s_hint=self.s))), eta_f[2]])
         return lane, eta_f
 
     def _keep_clear(self, snap: Snapshot) -> float:
@@ -320,8 +320,8 @@ class Supervisor:
         moment at speed asks for sway and yaw together, which the drives cannot give; moving
         over early asks for neither."""
         tr = self.route.tracker
-        h = tr.heading_at(self.s)
-        frame = (tr.point_at(self.s), np.array([math.cos(h), math.sin(h)]), np.array([-math.sin(h), math.cos(h)]))
+        n = tr.normal_at(self.s)
+        frame = (tr.point_at(self.s), np.array([n[1], -n[0]]), n)  # the point, along, to the left
         best, who = 0.0, None
         for i, t in enumerate(snap.traffic):
             want = self._overtaker_offset(t, frame, float(snap.nu[0]))
