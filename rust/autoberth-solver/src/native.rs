@@ -75,6 +75,10 @@ struct Params<'a> {
     movings: Index<N_MOVING>,
     // path segments: start, direction, 1 / (|seg|^2 + eps)
     seg: [[f64; 5]; N_PATH - 1],
+    // per segment: midpoint and half length (a disc around it bounds its distance from below)
+    seg_disc: [[f64; 3]; N_PATH - 1],
+    // sin and cos of the berth heading eta_f[2]
+    psi_f: (f64, f64),
 }
 
 impl<'a> Params<'a> {
@@ -105,14 +109,18 @@ impl<'a> Params<'a> {
             boundary_on[m] = p[OFF_BOUNDARY + m * BOUNDARY_WIDTH + BOUNDARY_ON] != 0.0;
         }
         let mut seg = [[0.0; 5]; N_PATH - 1];
+        let mut seg_disc = [[0.0; 3]; N_PATH - 1];
         for j in 0..N_PATH - 1 {
             let (s0x, s0y) = (p[OFF_PATH + 2 * j], p[OFF_PATH + 2 * j + 1]);
             let (sx, sy) = (p[OFF_PATH + 2 * j + 2] - s0x, p[OFF_PATH + 2 * j + 3] - s0y);
             seg[j] = [s0x, s0y, sx, sy, 1.0 / (sx * sx + sy * sy + EPS_SEG)];
+            seg_disc[j] = [s0x + 0.5 * sx, s0y + 0.5 * sy, 0.5 * (sx * sx + sy * sy).sqrt()];
         }
         let mut pr = Params {
             p,
             seg,
+            seg_disc,
+            psi_f: p[OFF_ETA_F + 2].sin_cos(),
             lo,
             span,
             w: &p[OFF_WEIGHTS..OFF_REF_OFFSET],
@@ -249,11 +257,11 @@ impl<'a> Params<'a> {
     }
 }
 
-/// sin and cos of psi + tau_i r for the four RK4 stages (tau = 0, dt/2, dt/2, dt), from one
-/// sin_cos of psi and one of r dt / 2 (rotation identities instead of four sin_cos calls).
+/// sin and cos of psi + tau_i r for the four RK4 stages (tau = 0, dt/2, dt/2, dt), from
+/// `(s0, c0)` = sin and cos of psi and one sin_cos of r dt / 2 (rotation identities instead of
+/// four sin_cos calls).
 #[inline]
-fn stage_trig(psi: f64, r: f64) -> [(f64, f64); 4] {
-    let (s0, c0) = psi.sin_cos();
+fn stage_trig((s0, c0): (f64, f64), r: f64) -> [(f64, f64); 4] {
     let (sh, ch) = (0.5 * DT * r).sin_cos();
     let (s2, c2) = (s0 * ch + c0 * sh, c0 * ch - s0 * sh);
     let (s4, c4) = (s2 * ch + c2 * sh, c2 * ch - s2 * sh);
@@ -540,7 +548,13 @@ fn cross_track(pr: &Params, q: [f64; 2], weight: f64, g: Option<&mut [f64; 2]>) 
     let mut best = f64::INFINITY;
     let mut best_grad = [0.0; 2];
     let want = g.is_some();
-    for &[s0x, s0y, sx, sy, inv_den] in pr.seg.iter() {
+    let mut reach = f64::INFINITY; // sqrt(best): a segment whose disc is farther cannot win
+    for (&[s0x, s0y, sx, sy, inv_den], &[mx, my, half]) in pr.seg.iter().zip(pr.seg_disc.iter()) {
+        let (ex, ey) = (q[0] - mx, q[1] - my);
+        let lim = half + reach;
+        if ex * ex + ey * ey > lim * lim {
+            continue;
+        }
         let raw = ((q[0] - s0x) * sx + (q[1] - s0y) * sy) * inv_den;
         let tt = raw.clamp(0.0, 1.0);
         let dx = s0x + tt * sx - q[0];
@@ -548,6 +562,7 @@ fn cross_track(pr: &Params, q: [f64; 2], weight: f64, g: Option<&mut [f64; 2]>) 
         let dist = dx * dx + dy * dy;
         if dist < best {
             best = dist;
+            reach = best.sqrt();
             if want {
                 // d dist / dq = 2 d . (seg dt/dq - I); dt/dq = seg / den while unclipped
                 let interior = raw > 0.0 && raw < 1.0;
@@ -563,6 +578,13 @@ fn cross_track(pr: &Params, q: [f64; 2], weight: f64, g: Option<&mut [f64; 2]>) 
     weight * best
 }
 
+/// sin and cos of psi - psi_f from `(s, c)` = sin and cos of psi (difference identities).
+#[inline]
+fn heading_error_trig(pr: &Params, (s, c): (f64, f64)) -> (f64, f64) {
+    let (sf, cf) = pr.psi_f;
+    (s * cf - c * sf, c * cf + s * sf)
+}
+
 /// State cost at pose eta after step k (time k dt); adds dJ/d eta into g when given.
 /// `(s, c)` is `eta[2].sin_cos()`.
 #[inline]
@@ -574,8 +596,8 @@ fn state_cost(pr: &Params, eta: &[f64; 3], (s, c): (f64, f64), k: usize, g: Opti
     let sigma = [1.0, 0.0, -1.0];
     // every stage's heading towards eta_f's: w 2 (1 - cos dpsi)
     let w_psi = pr.w[W_STAGE_PSI];
-    let dpsi = eta[2] - pr.p[OFF_ETA_F + 2];
-    let j_psi = if w_psi != 0.0 { w_psi * 2.0 * (1.0 - dpsi.cos()) } else { 0.0 };
+    let (sin_dpsi, cos_dpsi) = heading_error_trig(pr, (s, c));
+    let j_psi = if w_psi != 0.0 { w_psi * 2.0 * (1.0 - cos_dpsi) } else { 0.0 };
     match g {
         // the terms are summed in the same order in both arms, so `cost` and
         // `cost_and_gradient` return the same number, bit for bit
@@ -591,7 +613,7 @@ fn state_cost(pr: &Params, eta: &[f64; 3], (s, c): (f64, f64), k: usize, g: Opti
         }
         Some(g) => {
             if w_psi != 0.0 {
-                g[2] += 2.0 * w_psi * dpsi.sin();
+                g[2] += 2.0 * w_psi * sin_dpsi;
             }
             let mut j = hull_cost(pr, &live, eta, (s, c), Some(&mut *g)) + j_psi;
             for (i, q) in pts.iter().enumerate() {
@@ -610,17 +632,19 @@ fn state_cost(pr: &Params, eta: &[f64; 3], (s, c): (f64, f64), k: usize, g: Opti
     }
 }
 
+/// Terminal cost at eta_N; `heading` is `eta[2].sin_cos()`.
 #[inline]
-fn terminal_cost(pr: &Params, eta: &[f64; 3], g: Option<&mut [f64; 3]>) -> f64 {
+fn terminal_cost(pr: &Params, eta: &[f64; 3], heading: (f64, f64), g: Option<&mut [f64; 3]>) -> f64 {
     let f = &pr.p[OFF_ETA_F..OFF_ETA_F + 3];
     let (wp, wpsi) = (pr.w[W_TERMINAL_POS], pr.w[W_TERMINAL_PSI]);
-    let (dx, dy, dpsi) = (eta[0] - f[0], eta[1] - f[1], eta[2] - f[2]);
+    let (dx, dy) = (eta[0] - f[0], eta[1] - f[1]);
+    let (sin_dpsi, cos_dpsi) = heading_error_trig(pr, heading);
     if let Some(g) = g {
         g[0] += 2.0 * wp * dx;
         g[1] += 2.0 * wp * dy;
-        g[2] += 2.0 * wpsi * dpsi.sin();
+        g[2] += 2.0 * wpsi * sin_dpsi;
     }
-    wp * (dx * dx + dy * dy) + wpsi * 2.0 * (1.0 - dpsi.cos())
+    wp * (dx * dx + dy * dy) + wpsi * 2.0 * (1.0 - cos_dpsi)
 }
 
 fn eta0(p: &[f64]) -> [f64; 3] {
@@ -649,13 +673,14 @@ fn rollout(pr: &Params, z: &[f64]) -> Rollout {
         heading: [(0.0, 0.0); HORIZON + 1],
     };
     r.etas[0] = eta0(pr.p);
+    r.heading[0] = r.etas[0][2].sin_cos();
     for k in 0..HORIZON {
         r.nus[k] = pr.nu(z, k);
-        r.trig[k] = stage_trig(r.etas[k][2], r.nus[k][2]);
-        r.heading[k] = r.trig[k][0];
+        r.trig[k] = stage_trig(r.heading[k], r.nus[k][2]);
+        // psi_{k+1} = psi_k + r dt exactly, so the step's last rotation is the next heading's
+        r.heading[k + 1] = r.trig[k][3];
         r.etas[k + 1] = step(&r.etas[k], &r.nus[k], &r.trig[k]);
     }
-    r.heading[HORIZON] = r.etas[HORIZON][2].sin_cos();
     r
 }
 
@@ -671,7 +696,7 @@ pub fn cost(z: &[f64], p: &[f64]) -> f64 {
         j += state_cost(&pr, &r.etas[k + 1], r.heading[k + 1], k + 1, None);
         prev = r.nus[k];
     }
-    j + terminal_cost(&pr, &r.etas[HORIZON], None)
+    j + terminal_cost(&pr, &r.etas[HORIZON], r.heading[HORIZON], None)
 }
 
 /// J(z, p) and dJ/dz (into `grad`), by one forward rollout and one adjoint sweep.
@@ -691,7 +716,7 @@ pub fn cost_and_gradient(z: &[f64], p: &[f64], grad: &mut [f64]) -> f64 {
         j += state_cost(&pr, &etas[k + 1], r.heading[k + 1], k + 1, Some(&mut g_eta[k + 1]));
         prev = nu;
     }
-    j += terminal_cost(&pr, &etas[HORIZON], Some(&mut g_eta[HORIZON]));
+    j += terminal_cost(&pr, &etas[HORIZON], r.heading[HORIZON], Some(&mut g_eta[HORIZON]));
     // adjoint sweep: lam = dJ/d eta_{k+1} (total)
     let mut lam = g_eta[HORIZON];
     for k in (0..HORIZON).rev() {
