@@ -464,6 +464,11 @@ def test_non_finite_inputs_raise_value_error_naming_the_index(backend, bad):
     (dict(max_duration_ms=-1.0), "max_duration_ms"),
     (dict(max_duration_ms=0.0), "max_duration_ms"),
     (dict(max_duration_ms=float("nan")), "max_duration_ms"),
+    (dict(gradient_tolerance=0.0), "gradient_tolerance"),
+    (dict(gradient_tolerance=-1e-3), "gradient_tolerance"),
+    (dict(gradient_tolerance=float("nan")), "gradient_tolerance"),
+    (dict(max_tolerance=0.0), "max_tolerance"),
+    (dict(max_tolerance=float("inf")), "max_tolerance"),
     (dict(backend="ipopt"), "backend"),
     (dict(backend="Native"), "backend"),
 ])
@@ -529,8 +534,9 @@ def test_defaults_and_getters():
         ext.Solver()  # no defaults in Rust: they are defined once, in PanocSettings
     d = PanocSettings()
     s = compiled_solver()
-    assert (s.backend, s.tolerance, s.lbfgs_memory, s.max_iterations, s.max_duration_ms) == (
-        "native", d.tolerance, d.lbfgs_memory, d.max_iterations, None)
+    assert (s.backend, s.tolerance, s.gradient_tolerance, s.max_tolerance, s.lbfgs_memory,
+            s.max_iterations, s.max_duration_ms) == (
+        "native", d.tolerance, d.gradient_tolerance, d.max_tolerance, d.lbfgs_memory, d.max_iterations, None)
     s = compiled_solver("casadi", tolerance=1e-7, lbfgs_memory=25, max_iterations=77, max_duration_ms=12.5)
     assert (s.backend, s.tolerance, s.lbfgs_memory, s.max_iterations) == ("casadi", 1e-7, 25, 77)
     assert s.max_duration_ms == pytest.approx(12.5, rel=1e-9)
@@ -560,7 +566,8 @@ def solved():
     z0 = warm_start(p)
     out = {}
     for backend in BACKENDS:
-        s = compiled_solver(tolerance=1e-5, lbfgs_memory=10, max_iterations=2000, backend=backend)
+        s = compiled_solver(tolerance=1e-5, gradient_tolerance=None, lbfgs_memory=10, max_iterations=2000,
+                            backend=backend)
         first = s.solve(p, z0)
         again = s.solve(p, np.array(first.z))
         out[backend] = (s, first, again)
@@ -572,7 +579,8 @@ def test_solve_converges_to_a_better_plan(solved, backend, reference):
     p, z0, out = solved
     s, r, _ = out[backend]
     assert r.status == "converged"
-    assert 0 < r.norm_fpr < s.tolerance
+    assert s.tolerance <= r.tolerance <= max(s.tolerance, s.max_tolerance)
+    assert 0 < r.norm_fpr < r.tolerance
     assert 1 <= r.iterations < s.max_iterations
     assert r.solve_time_ms >= 0
     z = r.z
@@ -598,9 +606,56 @@ def test_solving_again_from_the_solution(solved, backend):
 
 
 def test_backends_reach_the_same_cost(solved):
-    _, _, out = solved
-    native, casadi = out["native"][1], out["casadi"][1]
+    """At a bound tight enough that the two paths (the backends' gradients differ in the last
+    bits) end at the same optimum: at 1e-6 the costs agree to 1e-7, at 1e-5 to 1e-5."""
+    p, z0, _ = solved
+    native, casadi = (compiled_solver(tolerance=1e-6, gradient_tolerance=None, lbfgs_memory=10,
+                                      max_iterations=2000, backend=b).solve(p, z0) for b in BACKENDS)
+    assert native.status == casadi.status == "converged"
     assert abs(native.cost - casadi.cost) <= 1e-6 * abs(casadi.cost)
+
+
+def initial_lipschitz(s, p, z):
+    """OpEn's first Lipschitz estimate at z: ||grad(z + h) - grad(z)|| / ||h||, h = max(1e-6 z, 1e-12)."""
+    h = np.where(1e-6 * z > 1e-12, 1e-6 * z, 1e-12)
+    return np.linalg.norm(s.gradient(z + h, p) - s.gradient(z, p)) / np.linalg.norm(h)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_gradient_tolerance_sets_each_solves_bound(backend):
+    """With a gradient tolerance eps, a solve stops on gamma ||fpr|| < eps 0.95 / L_0, clamped to
+    [tolerance, max_tolerance]; without one, on the fixed tolerance."""
+    rng = np.random.default_rng(7)
+    plain = compiled_solver(gradient_tolerance=None, backend=backend)
+    problems = [(realistic_params(), warm_start(realistic_params()))]
+    problems += [(random_params(rng), rng.uniform(0, 1, NZ)) for _ in range(2)]
+    for p, z in problems:
+        l0 = initial_lipschitz(plain, p, z)
+        eps = 1e-5 * l0 / 0.95  # the unclamped bound is then 1e-5
+        bounds = []
+        for lo, hi in [(1e-7, 1e-4), (2e-5, 1e-4), (1e-7, 1e-6)]:  # unclamped, the floor, the ceiling
+            s = compiled_solver(tolerance=lo, gradient_tolerance=eps, max_tolerance=hi, backend=backend)
+            r = s.solve(p, z)
+            assert r.tolerance == pytest.approx(min(max(1e-5, lo), hi), rel=1e-9), (lo, hi)
+            if r.status == "converged":
+                assert r.norm_fpr < r.tolerance
+            bounds.append(r.tolerance)
+        assert bounds[0] > bounds[2] and bounds[1] > bounds[0]
+        assert plain.solve(p, z).tolerance == plain.tolerance
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_the_gradient_rule_changes_only_the_bound(backend):
+    """Its two gradients are evaluated before the solve and kept for OpEn's own estimate: with
+    the bound clamped to the fixed tolerance, the iterates are those of the fixed rule, bit for
+    bit."""
+    p = realistic_params()
+    z0 = warm_start(p)
+    fixed = compiled_solver(tolerance=3e-6, gradient_tolerance=None, backend=backend).solve(p, z0)
+    ruled = compiled_solver(tolerance=3e-6, gradient_tolerance=1e-3, max_tolerance=3e-6, backend=backend).solve(p, z0)
+    assert ruled.tolerance == fixed.tolerance == 3e-6
+    assert (ruled.status, ruled.iterations, ruled.cost) == (fixed.status, fixed.iterations, fixed.cost)
+    np.testing.assert_array_equal(ruled.z, fixed.z)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

@@ -61,12 +61,18 @@ class SolveResult:
     @property
     def norm_fpr(self) -> float:
         """Norm of the fixed-point residual (scaled); NaN when the solver failed."""
+    @property
+    def tolerance(self) -> float:
+        """The bound on gamma * ||fpr|| this solve stopped on: ``Solver.tolerance``, or with a
+        ``gradient_tolerance`` eps, eps * 0.95 / L_0 clamped to [tolerance, max(tolerance,
+        max_tolerance)] (L_0: OpEn's initial Lipschitz estimate at the warm start)."""
 
 @final
 class Solver:
     """PANOC on the docking cost, with run-time settings.
 
-    Raises ValueError for ``tolerance <= 0`` or non-finite, ``lbfgs_memory`` outside 1..500,
+    Raises ValueError for ``tolerance``, ``gradient_tolerance`` (unless None) or
+    ``max_tolerance`` <= 0 or non-finite, ``lbfgs_memory`` outside 1..500,
     ``max_iterations == 0``, ``max_duration_ms <= 0`` or non-finite, or an unknown backend
     (negative integers raise OverflowError).
     """
@@ -75,6 +81,8 @@ class Solver:
         cls,
         *,
         tolerance: float,
+        gradient_tolerance: float | None,
+        max_tolerance: float,
         lbfgs_memory: int,
         max_iterations: int,
         max_duration_ms: float | None,
@@ -90,6 +98,10 @@ class Solver:
     def backend(self) -> _BackendName: ...
     @property
     def tolerance(self) -> float: ...
+    @property
+    def gradient_tolerance(self) -> float | None: ...
+    @property
+    def max_tolerance(self) -> float: ...
     @property
     def lbfgs_memory(self) -> int: ...
     @property

@@ -65,13 +65,22 @@ class PanocSettings:
     By default PANOC stops on its tolerance or on ``max_iterations``, never on the clock, so a
     run depends only on its inputs. :meth:`realtime` adds the wall-clock cap for use on a boat.
 
-    Measured on the shipped scenarios against warm-started IPOPT-MS: on 748 paired steps,
-    tolerance 1e-5 leaves 14-25 % of steps more than 1 % (and 1e-3) above IPOPT's cost, 2e-6
-    1.6 %, 1e-6 0.4 %, 5e-7 the same at 1.7x the time. L-BFGS memory 20 cuts the p95 against 10;
-    40 adds nothing.
+    The stopping test is OpEn's: gamma * ||fpr|| below a tolerance, where gamma = 0.95 / L is
+    the step size and fpr = (z - proj(z - gamma grad J)) / gamma the fixed-point residual, about
+    the projected gradient. A fixed bound on gamma * ||fpr|| lets a stiff step (large L: the
+    hull close to a pier) stop with a gradient left that is L times the bound, and that is
+    where the plans fell short of the optimum. With ``gradient_tolerance`` eps, each solve's
+    bound is eps * gamma_0 (gamma_0 = 0.95 / L_0, OpEn's first step size, from the same
+    finite-difference estimate at the warm start), clamped to [``tolerance``,
+    max(``tolerance``, ``max_tolerance``)]: a bound of about eps on the projected gradient on
+    every step. The solve's bound is ``SolveResult.tolerance``. None:
+    the fixed bound ``tolerance`` (OpEn's own rule). See the README's lever table for the
+    measurements behind the defaults.
     """
 
-    tolerance: float = 1e-6
+    tolerance: float = 2e-6
+    gradient_tolerance: float | None = 3e-3
+    max_tolerance: float = 1e-5
     lbfgs_memory: int = 20
     max_iterations: int = 1000
     max_duration_ms: float | None = None  # wall-clock cap; None = reproducible
@@ -88,7 +97,8 @@ class PanocSettings:
 
     def kwargs(self) -> dict:
         """Keyword arguments of ``autoberth._solver.Solver``."""
-        return {"tolerance": self.tolerance, "lbfgs_memory": self.lbfgs_memory,
+        return {"tolerance": self.tolerance, "gradient_tolerance": self.gradient_tolerance,
+                "max_tolerance": self.max_tolerance, "lbfgs_memory": self.lbfgs_memory,
                 "max_iterations": self.max_iterations, "max_duration_ms": self.max_duration_ms}
 
 

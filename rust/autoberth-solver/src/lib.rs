@@ -120,42 +120,87 @@ impl Backend {
     }
 }
 
-/// The native backend's cost closure evaluates the gradient too (one forward rollout and one
-/// adjoint sweep cost about 1.2 cost evaluations) and keeps it here with its point: PANOC asks
-/// for the cost and then the gradient at every line-search candidate, and at the first iterate,
-/// so the second call is a copy. The cost is the one `native::cost_and_gradient` returns, which
-/// is bit for bit `native::cost`.
+/// The native backend's evaluations, kept with their points: the cost closure evaluates the
+/// gradient too (one forward rollout and one adjoint sweep cost about 1.1 cost evaluations), and
+/// PANOC asks for the cost and then the gradient at every line-search candidate, so the second
+/// call is a copy. Two points are kept, so that the two gradients of the initial Lipschitz
+/// estimate, evaluated before the solve to set its tolerance (`Solver::step_tolerance`), are
+/// not evaluated again when OpEn's `init` asks for them. A kept cost is the one
+/// `native::cost_and_gradient` returned, which is bit for bit `native::cost`.
 struct Memo {
+    slots: [MemoSlot; 2],
+    /// the slot the next new point goes into
+    next: usize,
+}
+
+struct MemoSlot {
     z: [f64; NZ],
     g: [f64; NZ],
+    cost: f64,
     valid: bool,
 }
 
 impl Memo {
     fn new() -> Self {
-        Memo { z: [0.0; NZ], g: [0.0; NZ], valid: false }
+        let empty = || MemoSlot { z: [0.0; NZ], g: [0.0; NZ], cost: f64::NAN, valid: false };
+        Memo { slots: [empty(), empty()], next: 0 }
+    }
+
+    fn find(&self, u: &[f64]) -> Option<&MemoSlot> {
+        self.slots.iter().find(|s| s.valid && s.z[..] == *u)
+    }
+
+    /// Evaluates cost and gradient at u into the older slot; the slot, or None if not finite.
+    fn evaluate(&mut self, u: &[f64], p: &[f64]) -> Option<&MemoSlot> {
+        let k = self.next;
+        self.next = 1 - k;
+        let s = &mut self.slots[k];
+        s.cost = native::cost_and_gradient(u, p, &mut s.g);
+        s.z.copy_from_slice(u);
+        s.valid = s.cost.is_finite() && s.g.iter().all(|x| x.is_finite());
+        if s.valid {
+            Some(&self.slots[k])
+        } else {
+            None
+        }
     }
 
     fn cost(&mut self, u: &[f64], p: &[f64], c: &mut f64) -> Result<(), SolverError> {
-        *c = native::cost_and_gradient(u, p, &mut self.g);
-        self.z.copy_from_slice(u);
-        self.valid = c.is_finite();
-        if self.valid {
-            Ok(())
-        } else {
-            Err(SolverError::NotFiniteComputation("cost is not finite"))
+        if let Some(s) = self.find(u) {
+            *c = s.cost;
+            return Ok(());
+        }
+        match self.evaluate(u, p) {
+            Some(s) => {
+                *c = s.cost;
+                Ok(())
+            }
+            None => Err(SolverError::NotFiniteComputation("cost or gradient is not finite")),
         }
     }
 
-    /// Copies the kept gradient into g when it was evaluated at u and is finite.
+    /// Copies the kept gradient into g when one was evaluated at u.
     fn gradient(&self, u: &[f64], g: &mut [f64]) -> bool {
-        if self.valid && self.z[..] == *u && self.g.iter().all(|x| x.is_finite()) {
-            g.copy_from_slice(&self.g);
-            true
-        } else {
-            false
+        match self.find(u) {
+            Some(s) => {
+                g.copy_from_slice(&s.g);
+                true
+            }
+            None => false,
         }
     }
+}
+
+/// The point u + h at which OpEn's `init` evaluates the second gradient of its Lipschitz
+/// estimate (`LipschitzEstimator`, epsilon 1e-6, delta 1e-12), element by element as it does.
+fn lipschitz_probe(u: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let h: Vec<f64> = u.iter().map(|&x| if 1e-6 * x > 1e-12 { 1e-6 * x } else { 1e-12 }).collect();
+    let uh = u.iter().zip(&h).map(|(x, d)| x + d).collect();
+    (h, uh)
+}
+
+fn norm2(x: impl Iterator<Item = f64>) -> f64 {
+    x.map(|v| v * v).sum::<f64>().sqrt()
 }
 
 fn check_vector(name: &str, x: &[f64], len: usize) -> PyResult<()> {
@@ -210,6 +255,8 @@ pub struct SolveResult {
     solve_time_ms: f64,
     /// Norm of the fixed-point residual at z (scaled).
     norm_fpr: f64,
+    /// The bound on gamma * ||fpr|| this solve stopped on (`Solver::step_tolerance`).
+    tolerance: f64,
 }
 
 #[pymethods]
@@ -228,6 +275,8 @@ pub struct Solver {
     backend: Backend,
     cache: PANOCCache<f64>,
     tolerance: f64,
+    gradient_tolerance: Option<f64>,
+    max_tolerance: f64,
     lbfgs_memory: usize,
     max_iterations: usize,
     max_duration: Option<Duration>,
@@ -237,9 +286,13 @@ pub struct Solver {
 impl Solver {
     #[new]
     // No defaults here: they are defined once, in `autoberth.solvers.panoc.PanocSettings`.
-    #[pyo3(signature = (*, tolerance, lbfgs_memory, max_iterations, max_duration_ms, backend))]
+    #[pyo3(signature = (*, tolerance, gradient_tolerance, max_tolerance, lbfgs_memory, max_iterations,
+                        max_duration_ms, backend))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         tolerance: f64,
+        gradient_tolerance: Option<f64>,
+        max_tolerance: f64,
         lbfgs_memory: usize,
         max_iterations: usize,
         max_duration_ms: Option<f64>,
@@ -249,6 +302,18 @@ impl Solver {
         if !(tolerance.is_finite() && tolerance > 0.0) {
             return Err(PyValueError::new_err(format!(
                 "tolerance must be a positive number, got {tolerance}"
+            )));
+        }
+        if let Some(eps) = gradient_tolerance {
+            if !(eps.is_finite() && eps > 0.0) {
+                return Err(PyValueError::new_err(format!(
+                    "gradient_tolerance must be a positive number or None, got {eps}"
+                )));
+            }
+        }
+        if !(max_tolerance.is_finite() && max_tolerance > 0.0) {
+            return Err(PyValueError::new_err(format!(
+                "max_tolerance must be a positive number, got {max_tolerance}"
             )));
         }
         if !(1..=500).contains(&lbfgs_memory) {
@@ -275,7 +340,16 @@ impl Solver {
             let _g = lock();
             icasadi::init_autoberth_mpc();
         }
-        Ok(Solver { backend, cache, tolerance, lbfgs_memory, max_iterations, max_duration })
+        Ok(Solver {
+            backend,
+            cache,
+            tolerance,
+            gradient_tolerance,
+            max_tolerance,
+            lbfgs_memory,
+            max_iterations,
+            max_duration,
+        })
     }
 
     /// Length of z (3 N).
@@ -299,6 +373,16 @@ impl Solver {
     #[getter]
     fn tolerance(&self) -> f64 {
         self.tolerance
+    }
+
+    #[getter]
+    fn gradient_tolerance(&self) -> Option<f64> {
+        self.gradient_tolerance
+    }
+
+    #[getter]
+    fn max_tolerance(&self) -> f64 {
+        self.max_tolerance
     }
 
     #[getter]
@@ -422,7 +506,7 @@ impl Solver {
             *zi = zi.clamp(0.0, 1.0);
         }
         let z_start = z.clone();
-        let tolerance = self.tolerance;
+        let rule = (self.tolerance, self.gradient_tolerance, self.max_tolerance);
         let max_iter = self.max_iterations;
         let max_duration = self.max_duration;
         let cache = &mut self.cache;
@@ -443,8 +527,9 @@ impl Solver {
                     Backend::Native if memo.borrow().gradient(u, g) => Ok(()),
                     _ => backend.grad(u, p_ref, g),
                 };
-                let problem = Problem::new(&bounds, df, f);
                 let t0 = Instant::now();
+                let tolerance = step_tolerance(rule, backend, &memo, &z, p_ref);
+                let problem = Problem::new(&bounds, df, f);
                 let mut opt = PANOCOptimizer::new(problem, cache)
                     .with_tolerance(tolerance)
                     .with_max_iter(max_iter);
@@ -452,10 +537,10 @@ impl Solver {
                     opt = opt.with_max_duration(d);
                 }
                 let r = opt.solve(&mut z);
-                (r, z, t0.elapsed())
+                (r, z, t0.elapsed(), tolerance)
             })
         })?;
-        let (r, z, elapsed) = outcome;
+        let (r, z, elapsed, tolerance) = outcome;
         let ms = elapsed.as_secs_f64() * 1000.0;
         let result = match r {
             Ok(st) => {
@@ -472,6 +557,7 @@ impl Solver {
                     iterations: st.iterations(),
                     solve_time_ms: ms,
                     norm_fpr: st.norm_fpr(),
+                    tolerance,
                 }
             }
             Err(e) => {
@@ -487,11 +573,42 @@ impl Solver {
                     iterations: 0,
                     solve_time_ms: ms,
                     norm_fpr: f64::NAN,
+                    tolerance,
                 }
             }
         };
         Ok(result)
     }
+}
+
+/// The bound on gamma * ||fpr|| (OpEn's stopping test) for a solve from u.
+///
+/// `rule` = (tolerance, gradient_tolerance, max_tolerance). Without a gradient tolerance it is
+/// `tolerance`. With one, eps, it is eps * gamma_0 clamped to [tolerance, max(tolerance,
+/// max_tolerance)], where
+/// gamma_0 = 0.95 / L_0 is the step size OpEn starts from and L_0 its finite-difference
+/// Lipschitz estimate at u, computed the same way. Since gamma * ||fpr|| is about
+/// gamma * ||projected gradient||, the test then bounds the projected gradient by eps on every
+/// step, soft or stiff, instead of bounding a step whose length scales with 1 / L. The two
+/// gradients are kept in the memo, so OpEn's `init` does not evaluate them again.
+fn step_tolerance(rule: (f64, Option<f64>, f64), backend: Backend, memo: &RefCell<Memo>, u: &[f64], p: &[f64]) -> f64 {
+    let (tolerance, gradient_tolerance, max_tolerance) = rule;
+    let Some(eps) = gradient_tolerance else { return tolerance };
+    let (h, uh) = lipschitz_probe(u);
+    let (mut g0, mut g1) = (vec![0.0; NZ], vec![0.0; NZ]);
+    let ok = match backend {
+        Backend::Native => {
+            let mut m = memo.borrow_mut();
+            let a = m.evaluate(u, p).map(|s| g0.copy_from_slice(&s.g)).is_some();
+            a && m.evaluate(&uh, p).map(|s| g1.copy_from_slice(&s.g)).is_some()
+        }
+        Backend::Casadi => backend.grad(u, p, &mut g0).is_ok() && backend.grad(&uh, p, &mut g1).is_ok(),
+    };
+    if !ok {
+        return tolerance; // the solve fails on the same evaluation and reports it
+    }
+    let l0 = norm2(g1.iter().zip(&g0).map(|(a, b)| a - b)) / norm2(h.iter().copied());
+    (eps * 0.95 / l0.max(1e-10)).clamp(tolerance, max_tolerance.max(tolerance))
 }
 
 /// nu = nu_min + (nu_max - nu_min) z, component by component.
