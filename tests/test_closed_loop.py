@@ -299,7 +299,7 @@ def test_a_lagging_boat_moves_over_for_an_overtaking_vessel_and_back_once_it_is_
     # once its zone is past the bow: back on the path
     past = vessel(-(spec.mpc_axes(overtaker)[0] + small.vessel.length / 2 + 1.0), 2.0)
     _, tg2 = targets((past,), sup=sup, t=0.25)
-    assert tg2.lane_offset == 0.0 and sup.log[-1]["detail"] == "the overtaking vessel is past: back on the path"
+    assert tg2.lane_offset == 0.0 and sup.log[-1]["detail"] == "the vessel on the line is past: back on the path"
     for others in ((vessel(30.0, 2.0, speed=1.2),),  # slower than the boat
                    (vessel(200.0, 2.0),),  # far astern: 30 s and more away
                    (vessel(30.0, b + 2.0),)):  # its zone clears the line
@@ -313,6 +313,63 @@ def test_a_lagging_boat_moves_over_for_an_overtaking_vessel_and_back_once_it_is_
     assert -40.0 < tg3.lane_offset < 0.0
     assert sup3._free.covers(LineString(tr.window(0.0, 8, sup3.lookahead / 7, tg3.lane_offset)))
 
+
+
+def test_a_lagging_boat_moves_out_of_the_band_a_head_on_vessel_sweeps(small):
+    """A vessel coming head-on whose zone, swept along its track while it passes the hull,
+    covers the boat's line: the boat moves to the side that clears the band with the smaller
+    move (starboard on a tie), and back once it is past the stern; not for a vessel crossing,
+    one far ahead, one whose band clears the line, nor on the kinematic plant."""
+    from autoberth import planner
+    from autoberth.problem import ProblemSpec
+    from autoberth.scenario import Traffic
+
+    config = MpcConfig(give_way=True, traffic_buffer=2.0, traffic_lag=1.5)
+    path = planner.plan_path(planner.padded_map(small.harbor, small.vessel), small.start[:2],
+                             small.goal.pose[:2])
+    route = Route.from_path(path, small)
+    h = route.tracker.heading_at(0.0)
+    e, n = np.array([np.cos(h), np.sin(h)]), np.array([-np.sin(h), np.cos(h)])
+    spec = ProblemSpec.of(small, config)
+    here = np.array(small.start[:2], float)
+    cruise = np.array([small.vessel.cruise_speed, 0.0, 0.0])
+
+    def vessel(ahead, left, drift=0.0, speed=2.0):
+        return Traffic(center=tuple(here + ahead * e + left * n), velocity=tuple(-speed * e + drift * n),
+                       semi_axes=(6.0, 2.0), heading=float(np.degrees(h)) + 180.0)
+
+    def targets(traffic, cfg=config, sup=None, t=0.0):
+        sup = sup or Supervisor(small, cfg, route, vessel_axes=spec.mpc_axes)
+        return sup, sup.targets(Snapshot(t=t, eta=np.array([*here, h]), nu=cruise, traffic=traffic))
+
+    b = spec.mpc_axes(vessel(40.0, 0.0))[1]
+    sup, tg = targets((vessel(40.0, 1.0),))  # 1 m to port of the line: starboard is the smaller move
+    assert tg.lane_offset == pytest.approx(1.0 - b)
+    assert sup.log[-1]["event"] == "keep_clear" and "comes head-on: move over" in sup.log[-1]["detail"]
+    assert targets((vessel(40.0, -1.0),))[1].lane_offset == pytest.approx(b - 1.0)  # to port
+    # dead ahead: starboard, unless the free water does not allow all of it (here, near the
+    # harbor's edge, it allows only part: then the other way)
+    sup0, tg0 = targets((vessel(40.0, 0.0),))
+    fits = sup0._free_offset(-b) == -b
+    assert tg0.lane_offset == pytest.approx(-b if fits else b)
+    sup0._free = None  # open water
+    assert sup0.targets(Snapshot(t=0.25, eta=np.array([*here, h]), nu=cruise,
+                                 traffic=(vessel(40.0, 0.0),))).lane_offset == pytest.approx(-b)
+    # drifting across while it passes: the band is where its zone is at the bow and at the stern
+    drift = 0.5
+    drifting = vessel(40.0, 1.0, drift=drift)
+    a, bd = spec.mpc_axes(drifting)  # its zone grows with its speed
+    t_in = (40.0 - a - small.vessel.length / 2) / (cruise[0] + 2.0)
+    assert targets((drifting,))[1].lane_offset == pytest.approx(1.0 + drift * t_in - bd)
+    # past the stern: back on the path
+    a = spec.mpc_axes(vessel(40.0, 0.0))[0]
+    _, tg2 = targets((vessel(-(a + small.vessel.length / 2 + 1.0), 0.0),), sup=sup, t=0.25)
+    assert tg2.lane_offset == 0.0 and sup.log[-1]["detail"] == "the vessel on the line is past: back on the path"
+    crossing = Traffic(center=tuple(here + 40.0 * e), velocity=tuple(2.0 * n), semi_axes=(6.0, 2.0),
+                       heading=float(np.degrees(h)) + 90.0)
+    for others in ((crossing,), (vessel(200.0, 0.0),), (vessel(40.0, b + 1.0),)):
+        assert targets(others)[1].lane_offset == 0.0
+    assert targets((vessel(40.0, 1.0),), cfg=MpcConfig())[1].lane_offset == 0.0  # the kinematic plant
 
 def test_a_lagging_boat_gives_way_to_a_vessel_crossing_its_path_and_goes_on_once_it_has_passed(small, supervisor):
     """``MpcConfig.give_way`` (the dynamic plant's settings): a vessel that will be on the path

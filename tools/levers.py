@@ -62,7 +62,7 @@ LEVERS = {
     "fixed tolerance 5e-7": (_fixed(5e-7), None),
     "gradient tolerance 1e-3": ({"gradient_tolerance": 1e-3}, None),
     "gradient tolerance 1e-2": ({"gradient_tolerance": 1e-2}, None),
-    "gradient tolerance, floor 1e-6": ({"tolerance": 1e-6}, None),
+    "gradient tolerance floor 1e-6": ({"tolerance": 1e-6}, None),
     "L-BFGS memory 5": ({"lbfgs_memory": 5}, None),
     "L-BFGS memory 10": ({"lbfgs_memory": 10}, None),
     "L-BFGS memory 40": ({"lbfgs_memory": 40}, None),

@@ -204,6 +204,7 @@ class Supervisor:
         self._hold_since: float | None = None
         # the vessel given way to (it bounds the surge), whether yielding, the vessel moved over for
         self._giving_way, self._yielding, self._keeping_clear = None, False, None
+        self._lane_offset = 0.0  # m: the lane this step keeps (:meth:`_keep_clear`)
         self._near_since: float | None = None  # since when the boat is within 1 m of the berth
         self._stuck_pending = False
         self._caps = _SpeedCaps(scenario, config)
@@ -296,61 +297,103 @@ class Supervisor:
         """m/s: the bound on |u|, |v| and their norm at ``snap`` (see :class:`_SpeedCaps`)."""
         return self._caps.cap(snap, closing_only=self.mode not in _TURNING)
 
+    HEAD_ON_STARBOARD = 1.0  # m: a head-on vessel is passed to starboard unless port is this much less
     KEEP_CLEAR_TIME = 30.0  # s: an overtaking vessel this close in time is kept clear of
 
     def _lane(self, snap: Snapshot, mode: Mode, eta_f: np.ndarray) -> tuple[float, np.ndarray]:
         """This step's lane offset (:meth:`_keep_clear`; transit with ``give_way`` only) and the
         terminal target moved over by it."""
         lane = self._keep_clear(snap) if self.config.give_way and mode is Mode.TRANSIT else 0.0
+        self._lane_offset = lane
         if lane:
             tr = self.route.tracker
             eta_f = np.array([*(eta_f[:2] + lane * tr.normal_at(tr.project(eta_f[:2], s_hint=self.s))), eta_f[2]])
         return lane, eta_f
 
     def _keep_clear(self, snap: Snapshot) -> float:
-        """m to the left of the path that the boat moves over to let an overtaking vessel by.
+        """m to the left of the path that the boat moves over to let a vessel on its line by.
 
-        A vessel under way along the path (its track within ``GIVE_WAY_CROSSING`` of the path's
-        direction) and faster along it than the boat, coming up from astern within
-        ``KEEP_CLEAR_TIME`` s or alongside, whose zone as the MPC sees it (``vessel_axes``:
-        inflated by the hull padding and the traffic margin) covers the boat's line: the boat
-        moves over to the side away from it, until its line is outside that zone, as far as the
-        free water allows, and keeps there until the vessel's zone is past its bow. The MPC
-        sees a vessel only within its horizon, and a lagging boat that dodges at the last
-        moment at speed asks for sway and yaw together, which the drives cannot give; moving
-        over early asks for neither."""
+        Two kinds of vessel under way along the path, whose zone as the MPC sees it
+        (``vessel_axes``: inflated by the hull padding and the traffic margin) covers the boat's
+        line: one overtaking (:meth:`_overtaker_offset`: the boat moves to the side away from
+        it) and one coming head-on (:meth:`_oncoming_offset`: away from it too, to starboard
+        from one dead ahead as COLREG rule 14 asks, or the other way when the free water does
+        not allow that), until its line is outside that zone,
+        as far as the free water allows, and keeps there until the zone is past. The MPC sees a
+        vessel only within its horizon, and a lagging boat that dodges at the last moment at
+        speed asks for sway and yaw together, which the drives cannot give; moving over early
+        asks for neither."""
         tr = self.route.tracker
         n = tr.normal_at(self.s)
         frame = (tr.point_at(self.s), np.array([n[1], -n[0]]), n)  # the point, along, to the left
-        best, who = 0.0, None
+        best, who, kind = 0.0, None, ""
         for i, t in enumerate(snap.traffic):
-            want = self._overtaker_offset(t, frame, float(snap.nu[0]))
-            got = self._free_offset(want) if want else 0.0
-            if abs(got) > abs(best):
-                best, who = got, t.name or f"vessel {i}"
+            for how, offset in (("overtakes", self._overtaker_offset), ("comes head-on", self._oncoming_offset)):
+                got = self._move_over(offset(t, frame, float(snap.nu[0])))
+                if abs(got) > abs(best):
+                    best, who, kind = got, t.name or f"vessel {i}", how
         if (who is None) != (self._keeping_clear is None):
-            self.note(snap.t, "keep_clear", f"{who} overtakes: move over {abs(best):.1f} m to "
+            self.note(snap.t, "keep_clear", f"{who} {kind}: move over {abs(best):.1f} m to "
                                             f"{'port' if best > 0 else 'starboard'}" if who is not None
-                      else "the overtaking vessel is past: back on the path")
+                      else "the vessel on the line is past: back on the path")
         self._keeping_clear = who
         return best
 
-    def _overtaker_offset(self, t: Traffic, frame, u_now: float) -> float:
-        """m to the left that takes the boat's line out of vessel ``t``'s zone when ``t``
-        overtakes (:meth:`_keep_clear`), else 0; ``frame`` is the path's point at the boat and
+    def _overtaker_offset(self, t: Traffic, frame, u_now: float) -> tuple[float, ...]:
+        """(m to the left that takes the boat's line out of vessel ``t``'s zone,) when ``t``
+        overtakes (:meth:`_keep_clear`), else (); ``frame`` is the path's point at the boat and
         its direction and left normal."""
         here, e, n = frame
         speed, along = math.hypot(*t.velocity), float(np.dot(t.velocity, e))
         closing = along - max(u_now, 0.0)
         if speed < self.config.stopped_speed or along < math.cos(self.GIVE_WAY_CROSSING) * speed or closing <= 0.1:
-            return 0.0  # stopped, crossing, or not gaining on the boat
+            return ()  # stopped, crossing, or not gaining on the boat
         a, b = self._vessel_axes(t)
         rel = np.asarray(t.center, float) - here
         x, y = float(rel @ e), float(rel @ n)
         half = self.scenario.vessel.length / 2
         if x - a > half or -x - a - half > closing * self.KEEP_CLEAR_TIME or abs(y) >= b:
-            return 0.0  # its zone is past the bow, far astern, or clear of the boat's line
-        return (-1.0 if y > 0 else 1.0) * (b - abs(y))
+            return ()  # its zone is past the bow, far astern, or clear of the boat's line
+        return ((-1.0 if y > 0 else 1.0) * (b - abs(y)),)
+
+    def _oncoming_offset(self, t: Traffic, frame, u_now: float) -> tuple[float, ...]:
+        """The two moves (m to the left) that take the boat's line out of the band vessel
+        ``t``'s zone sweeps across it while passing the hull, the smaller first (starboard
+        unless port is ``HEAD_ON_STARBOARD`` less, as COLREG rule 14 asks), when ``t`` comes head-on (:meth:`_keep_clear`), else
+        (): its track within ``GIVE_WAY_CROSSING`` of the path's reverse, its zone ahead of the
+        stern, meeting the bow within ``KEEP_CLEAR_TIME`` s, and the band across the boat's
+        line. The band: the zone's offset from the line where it meets the bow and where it
+        leaves the stern, on its track, widened by its half-width."""
+        here, e, n = frame
+        speed, along = math.hypot(*t.velocity), float(np.dot(t.velocity, e))
+        closing = max(u_now, 0.0) - along
+        if speed < self.config.stopped_speed or -along < math.cos(self.GIVE_WAY_CROSSING) * speed or closing <= 0.1:
+            return ()  # stopped, crossing, going the boat's way, or not closing
+        a, b = self._vessel_axes(t)
+        rel = np.asarray(t.center, float) - here
+        x, y = float(rel @ e), float(rel @ n)
+        half = self.scenario.vessel.length / 2
+        t_in, t_out = max((x - a - half) / closing, 0.0), (x + a + half) / closing
+        if t_out < 0.0 or t_in > self.KEEP_CLEAR_TIME:
+            return ()  # its zone is past the stern, or far ahead
+        drift = float(np.dot(t.velocity, n))
+        lo, hi = sorted((y + drift * t_in, y + drift * t_out))
+        if lo - b >= 0.0 or hi + b <= 0.0:
+            return ()  # its zone passes clear of the boat's line
+        starboard, port = lo - b, hi + b  # starboard unless port is the smaller move by 1 m
+        return (starboard, port) if -starboard <= port + self.HEAD_ON_STARBOARD else (port, starboard)
+
+    def _move_over(self, wants: tuple[float, ...]) -> float:
+        """The first of ``wants`` (m to the left) that the free water allows in full, else the
+        allowed part of the one that leaves the least of its move undone; 0 for none."""
+        best, short = 0.0, math.inf
+        for want in wants:
+            got = self._free_offset(want)
+            if got == want:
+                return got
+            if abs(want - got) < short:
+                best, short = got, abs(want - got)
+        return best
 
     def _free_offset(self, want: float, steps: int = 8) -> float:
         """The largest part of ``want`` (m to the left) for which the path window ahead, moved
@@ -736,13 +779,24 @@ class Supervisor:
                                  hold_on_failure=f"every way blocked ({names})",
                                  exclude=tuple(self._excluded))
         self._blocked_since = None
-        off = float(np.hypot(*(snap.eta[:2] - self.route.tracker.point_at(self.s))))
+        off = self._drift(snap.eta)
         if off > cfg.drift_limit:
             return ReplanRequest(f"drifted {off:.1f} m off the path", stopped,
                                  exclude=tuple(self._excluded))
         if self._avoided and not any(i in stopped for i in self._avoided):
             return ReplanRequest("the way cleared", stopped, exclude=tuple(self._excluded))
         return None
+
+    def _drift(self, eta) -> float:
+        """m off the path, not counting the way across to the lane the boat keeps (moving over
+        for a vessel, :meth:`_keep_clear`, is not drifting)."""
+        tr = self.route.tracker
+        rel = np.asarray(eta[:2], float) - tr.point_at(self.s)
+        n = tr.normal_at(self.s)
+        across = float(rel @ n)
+        lo, hi = sorted((0.0, self._lane_offset))
+        excess = across - hi if across > hi else (lo - across if across < lo else 0.0)
+        return float(math.hypot(float(rel @ np.array([n[1], -n[0]])), excess))
 
     def replanned(self, snap: Snapshot, request: ReplanRequest, route: Route | None,
                   error: str = "") -> None:
