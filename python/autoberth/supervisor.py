@@ -318,7 +318,7 @@ class Supervisor:
         line: one overtaking (:meth:`_overtaker_offset`: the boat moves to the side away from
         it) and one coming head-on (:meth:`_oncoming_offset`: away from it too, to starboard
         from one dead ahead as COLREG rule 14 asks, or the other way when the free water does
-        not allow that), until its line is outside that zone,
+        not allow that, and not at all when it allows neither move in full), until its line is outside that zone,
         as far as the free water allows, and keeps there until the zone is past. The MPC sees a
         vessel only within its horizon, and a lagging boat that dodges at the last moment at
         speed asks for sway and yaw together, which the drives cannot give; moving over early
@@ -328,8 +328,9 @@ class Supervisor:
         frame = (tr.point_at(self.s), np.array([n[1], -n[0]]), n)  # the point, along, to the left
         best, who, kind = 0.0, None, ""
         for i, t in enumerate(snap.traffic):
-            for how, offset in (("overtakes", self._overtaker_offset), ("comes head-on", self._oncoming_offset)):
-                got = self._move_over(offset(t, frame, float(snap.nu[0])))
+            for how, offset, whole in (("overtakes", self._overtaker_offset, False),
+                                       ("comes head-on", self._oncoming_offset, True)):
+                got = self._move_over(offset(t, frame, float(snap.nu[0])), whole)
                 if abs(got) > abs(best):
                     best, who, kind = got, t.name or f"vessel {i}", how
         if (who is None) != (self._keeping_clear is None):
@@ -383,15 +384,16 @@ class Supervisor:
         starboard, port = lo - b, hi + b  # starboard unless port is the smaller move by 1 m
         return (starboard, port) if -starboard <= port + self.HEAD_ON_STARBOARD else (port, starboard)
 
-    def _move_over(self, wants: tuple[float, ...]) -> float:
-        """The first of ``wants`` (m to the left) that the free water allows in full, else the
-        allowed part of the one that leaves the least of its move undone; 0 for none."""
+    def _move_over(self, wants: tuple[float, ...], whole: bool) -> float:
+        """The first of ``wants`` (m to the left) that the free water allows in full; else, with
+        ``whole``, none (0: a part of the move leaves the line in the vessel's zone, and the MPC
+        dodges anyway), without, the allowed part of the one that leaves the least undone."""
         best, short = 0.0, math.inf
         for want in wants:
             got = self._free_offset(want)
             if got == want:
                 return got
-            if abs(want - got) < short:
+            if not whole and abs(want - got) < short:
                 best, short = got, abs(want - got)
         return best
 
