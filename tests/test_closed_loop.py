@@ -319,7 +319,8 @@ def test_a_lagging_boat_moves_out_of_the_band_a_head_on_vessel_sweeps(small):
     """A vessel coming head-on whose zone, swept along its track while it passes the hull,
     covers the boat's line: the boat moves to the side that clears the band with the smaller
     move (starboard on a tie), and back once it is past the stern; not for a vessel crossing,
-    one far ahead, one whose band clears the line, nor on the kinematic plant."""
+    one far ahead, one whose band clears the line, one met beyond a bend of the path, nor on
+    the kinematic plant."""
     from autoberth import planner
     from autoberth.problem import ProblemSpec
     from autoberth.scenario import Traffic
@@ -338,10 +339,16 @@ def test_a_lagging_boat_moves_out_of_the_band_a_head_on_vessel_sweeps(small):
         return Traffic(center=tuple(here + ahead * e + left * n), velocity=tuple(-speed * e + drift * n),
                        semi_axes=(6.0, 2.0), heading=float(np.degrees(h)) + 180.0)
 
-    def targets(traffic, cfg=config, sup=None, t=0.0):
-        sup = sup or Supervisor(small, cfg, route, vessel_axes=spec.mpc_axes)
+    def targets(traffic, cfg=config, sup=None, t=0.0, straight=True):
+        if sup is None:
+            sup = Supervisor(small, cfg, route, vessel_axes=spec.mpc_axes)
+            if straight:  # this harbor's transit is 30 m long: the band as if it ran on straight
+                sup._straight_ahead = lambda dist: True
         return sup, sup.targets(Snapshot(t=t, eta=np.array([*here, h]), nu=cruise, traffic=traffic))
 
+    # here the path turns to the berth 30 m ahead: a vessel met beyond that is no reason to move
+    assert targets((vessel(40.0, 1.0),), straight=False)[1].lane_offset == 0.0
+    assert targets((vessel(40.0, 1.0),), straight=False)[0]._straight_ahead(20.0)
     b = spec.mpc_axes(vessel(40.0, 0.0))[1]
     sup, tg = targets((vessel(40.0, 1.0),))  # 1 m to port of the line: starboard is the smaller move
     assert tg.lane_offset == pytest.approx(1.0 - b)

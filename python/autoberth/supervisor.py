@@ -297,6 +297,7 @@ class Supervisor:
         """m/s: the bound on |u|, |v| and their norm at ``snap`` (see :class:`_SpeedCaps`)."""
         return self._caps.cap(snap, closing_only=self.mode not in _TURNING)
 
+    HEAD_ON_BEND = math.radians(20.0)  # a head-on vessel is met on a straight stretch of path
     HEAD_ON_STARBOARD = 1.0  # m: a head-on vessel is passed to starboard unless port is this much less
     KEEP_CLEAR_TIME = 30.0  # s: an overtaking vessel this close in time is kept clear of
 
@@ -328,11 +329,12 @@ class Supervisor:
         frame = (tr.point_at(self.s), np.array([n[1], -n[0]]), n)  # the point, along, to the left
         best, who, kind = 0.0, None, ""
         for i, t in enumerate(snap.traffic):
+            name = t.name or f"vessel {i}"
             for how, offset, whole in (("overtakes", self._overtaker_offset, False),
                                        ("comes head-on", self._oncoming_offset, True)):
-                got = self._move_over(offset(t, frame, float(snap.nu[0])), whole)
+                got = self._move_over(offset(t, frame, float(snap.nu[0]), name == self._keeping_clear), whole)
                 if abs(got) > abs(best):
-                    best, who, kind = got, t.name or f"vessel {i}", how
+                    best, who, kind = got, name, how
         if (who is None) != (self._keeping_clear is None):
             self.note(snap.t, "keep_clear", f"{who} {kind}: move over {abs(best):.1f} m to "
                                             f"{'port' if best > 0 else 'starboard'}" if who is not None
@@ -340,10 +342,10 @@ class Supervisor:
         self._keeping_clear = who
         return best
 
-    def _overtaker_offset(self, t: Traffic, frame, u_now: float) -> tuple[float, ...]:
+    def _overtaker_offset(self, t: Traffic, frame, u_now: float, held: bool = False) -> tuple[float, ...]:
         """(m to the left that takes the boat's line out of vessel ``t``'s zone,) when ``t``
         overtakes (:meth:`_keep_clear`), else (); ``frame`` is the path's point at the boat and
-        its direction and left normal."""
+        its direction and left normal; ``held``: the boat keeps clear of ``t`` already."""
         here, e, n = frame
         speed, along = math.hypot(*t.velocity), float(np.dot(t.velocity, e))
         closing = along - max(u_now, 0.0)
@@ -357,14 +359,16 @@ class Supervisor:
             return ()  # its zone is past the bow, far astern, or clear of the boat's line
         return ((-1.0 if y > 0 else 1.0) * (b - abs(y)),)
 
-    def _oncoming_offset(self, t: Traffic, frame, u_now: float) -> tuple[float, ...]:
+    def _oncoming_offset(self, t: Traffic, frame, u_now: float, held: bool = False) -> tuple[float, ...]:
         """The two moves (m to the left) that take the boat's line out of the band vessel
         ``t``'s zone sweeps across it while passing the hull, the smaller first (starboard
-        unless port is ``HEAD_ON_STARBOARD`` less, as COLREG rule 14 asks), when ``t`` comes head-on (:meth:`_keep_clear`), else
-        (): its track within ``GIVE_WAY_CROSSING`` of the path's reverse, its zone ahead of the
-        stern, meeting the bow within ``KEEP_CLEAR_TIME`` s, and the band across the boat's
-        line. The band: the zone's offset from the line where it meets the bow and where it
-        leaves the stern, on its track, widened by its half-width."""
+        unless port is ``HEAD_ON_STARBOARD`` less, as COLREG rule 14 asks), when ``t`` comes
+        head-on (:meth:`_keep_clear`), else (): its track within ``GIVE_WAY_CROSSING`` of the
+        path's reverse, its zone ahead of the stern, meeting the bow within ``KEEP_CLEAR_TIME``
+        s on a straight stretch of the transit (:meth:`_straight_ahead`), and the band across
+        the boat's line. The band: the zone's offset from the line where it meets the bow and
+        where it leaves the stern, on its track, widened by its half-width. Once ``held``, only
+        the vessel passing the stern or clearing the line ends it."""
         here, e, n = frame
         speed, along = math.hypot(*t.velocity), float(np.dot(t.velocity, e))
         closing = max(u_now, 0.0) - along
@@ -375,14 +379,26 @@ class Supervisor:
         x, y = float(rel @ e), float(rel @ n)
         half = self.scenario.vessel.length / 2
         t_in, t_out = max((x - a - half) / closing, 0.0), (x + a + half) / closing
-        if t_out < 0.0 or t_in > self.KEEP_CLEAR_TIME:
-            return ()  # its zone is past the stern, or far ahead
+        if t_out < 0.0 or not held and (t_in > self.KEEP_CLEAR_TIME or not self._straight_ahead(x + a)):
+            return ()  # its zone is past the stern, far ahead, or beyond a bend of the path
         drift = float(np.dot(t.velocity, n))
         lo, hi = sorted((y + drift * t_in, y + drift * t_out))
         if lo - b >= 0.0 or hi + b <= 0.0:
             return ()  # its zone passes clear of the boat's line
         starboard, port = lo - b, hi + b  # starboard unless port is the smaller move by 1 m
         return (starboard, port) if -starboard <= port + self.HEAD_ON_STARBOARD else (port, starboard)
+
+    def _straight_ahead(self, dist: float) -> bool:
+        """Whether the path runs straight (within ``HEAD_ON_BEND`` of its heading here) for
+        ``dist`` m ahead, all of it in transit: the lane of :meth:`_oncoming_offset` is a
+        straight line, and a vessel beyond a bend, or where the boat turns to its berth, is
+        met on another heading, if at all."""
+        tr = self.route.tracker
+        if dist > self._remaining() - self.approach:
+            return False
+        h0 = tr.heading_at(self.s)
+        return all(abs(wrap(tr.heading_at(min(self.s + d, tr.length)) - h0)) <= self.HEAD_ON_BEND
+                   for d in np.arange(0.0, max(dist, 0.0) + 5.0, 5.0))
 
     def _move_over(self, wants: tuple[float, ...], whole: bool) -> float:
         """The first of ``wants`` (m to the left) that the free water allows in full; else, with
