@@ -299,7 +299,7 @@ class Supervisor:
 
     HEAD_ON_BEND = math.radians(20.0)  # a head-on vessel is met on a straight stretch of path
     HEAD_ON_STARBOARD = 1.0  # m: a head-on vessel is passed to starboard unless port is this much less
-    KEEP_CLEAR_TIME = 30.0  # s: an overtaking vessel this close in time is kept clear of
+    KEEP_CLEAR_TIME = 30.0  # s: a vessel on the boat's line this close in time is kept clear of
 
     def _lane(self, snap: Snapshot, mode: Mode, eta_f: np.ndarray) -> tuple[float, np.ndarray]:
         """This step's lane offset (:meth:`_keep_clear`; transit with ``give_way`` only) and the
@@ -316,14 +316,14 @@ class Supervisor:
 
         Two kinds of vessel under way along the path, whose zone as the MPC sees it
         (``vessel_axes``: inflated by the hull padding and the traffic margin) covers the boat's
-        line: one overtaking (:meth:`_overtaker_offset`: the boat moves to the side away from
-        it) and one coming head-on (:meth:`_oncoming_offset`: away from it too, to starboard
-        from one dead ahead as COLREG rule 14 asks, or the other way when the free water does
-        not allow that, and not at all when it allows neither move in full), until its line is outside that zone,
-        as far as the free water allows, and keeps there until the zone is past. The MPC sees a
-        vessel only within its horizon, and a lagging boat that dodges at the last moment at
-        speed asks for sway and yaw together, which the drives cannot give; moving over early
-        asks for neither."""
+        line: one overtaking (:meth:`_overtaker_offset`) and one coming head-on
+        (:meth:`_oncoming_offset`). The boat moves to the side away from it (from one dead
+        ahead to starboard, as COLREG rule 14 asks) until its line is outside that zone, as far
+        as the free water allows (for a head-on vessel the other way if the water allows only
+        that, and not at all if it allows neither move in full, :meth:`_move_over`), and keeps
+        there until the zone is past. The MPC sees a vessel only within its horizon, and a
+        lagging boat that dodges at the last moment at speed asks for sway and yaw together,
+        which the drives cannot give; moving over early asks for neither."""
         tr = self.route.tracker
         n = tr.normal_at(self.s)
         frame = (tr.point_at(self.s), np.array([n[1], -n[0]]), n)  # the point, along, to the left
@@ -812,8 +812,7 @@ class Supervisor:
         rel = np.asarray(eta[:2], float) - tr.point_at(self.s)
         n = tr.normal_at(self.s)
         across = float(rel @ n)
-        lo, hi = sorted((0.0, self._lane_offset))
-        excess = across - hi if across > hi else (lo - across if across < lo else 0.0)
+        excess = across - float(np.clip(across, min(0.0, self._lane_offset), max(0.0, self._lane_offset)))
         return float(math.hypot(float(rel @ np.array([n[1], -n[0]])), excess))
 
     def replanned(self, snap: Snapshot, request: ReplanRequest, route: Route | None,
