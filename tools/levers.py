@@ -26,12 +26,12 @@ import argparse
 import hashlib
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 import autoberth
+from autoberth.bench import _Timed  # a solver timed as a whole call from Python
 from autoberth.ocp import Formulation
 from autoberth.solvers import make_solver
 from autoberth.solvers.panoc import PanocSettings, PanocSolver, extension
@@ -115,64 +115,51 @@ def record(paths, out: Path, fresh: bool) -> tuple[np.ndarray, np.ndarray, np.nd
     return P, W, ref
 
 
-def measure(P, W, ref, overrides: dict, transform) -> dict:
-    solver = PanocSolver(settings=PanocSettings(**overrides))
+def _figures(its, ms, plans, P, ref, cap: int) -> dict:
+    """Iterations and times (median / p95 / p99), steps at the cap, and cost quality against
+    ``ref``, the plans judged after the timed pass so that the judge never sits between solves."""
     judge = Formulation().cost_function
-    its, ms, plans = [], [], []
-    for p, w in zip(P, W):
-        w = transform(w) if transform else w
-        t0 = time.perf_counter()
-        o = solver.solve(p, w)
-        ms.append((time.perf_counter() - t0) * 1e3)
-        its.append(o.iterations)
-        plans.append(o.nu)
-    # judged after the timed pass, so that the judge's work does not sit between the solves
-    cost = [float(judge(np.asarray(nu).ravel(), p)) for nu, p in zip(plans, P)]
-    its, ms, cost = map(np.asarray, (its, ms, cost))
+    cost = np.array([float(judge(np.asarray(nu).ravel(), p)) for nu, p in zip(plans, P)])
+    its, ms = np.asarray(its), np.asarray(ms)
     big = np.abs(ref) >= 1e-3
     ok = cost - ref <= 0.01 * np.abs(ref)
     tight = cost - ref <= 0.01 * np.abs(ref) + 1e-6
     q = lambda x: [float(np.median(x)), float(np.percentile(x, 95)), float(np.percentile(x, 99))]  # noqa: E731
-    return {"iterations": q(its), "ms": q(ms), "at_cap": int(np.sum(its >= solver.settings.max_iterations)),
+    return {"steps": len(P), "iterations": q(its), "ms": q(ms), "at_cap": int(np.sum(its >= cap)),
             "within_1pct_where_cost_ge_1e-3": float(np.mean(ok[big])), "steps_cost_ge_1e-3": int(big.sum()),
-            "within_1pct_or_1e-6": float(np.mean(tight))}
+            "outside_1pct": int(np.sum(big & ~ok)), "within_1pct_or_1e-6": float(np.mean(tight))}
+
+
+def measure(P, W, ref, overrides: dict, transform) -> dict:
+    solver = _Timed(PanocSolver(settings=PanocSettings(**overrides)))
+    its, ms, plans = [], [], []
+    for p, w in zip(P, W):
+        o = solver.solve(p, transform(w) if transform else w)
+        ms.append(solver.last_call_ms)
+        its.append(o.iterations)
+        plans.append(o.nu)
+    return _figures(its, ms, plans, P, ref, solver.settings.max_iterations)
 
 
 def closed_loop(paths, overrides: dict) -> dict:
     """Every scenario's loop driven by PANOC with ``overrides``; its own steps judged against the
     reference solved on them, PANOC's calls timed inside the loop."""
-    solver = PanocSolver(settings=PanocSettings(**overrides))
+    solver = _Timed(PanocSolver(settings=PanocSettings(**overrides)))
     P, W, its, ms, plans, runs = [], [], [], [], [], {}
 
-    class Timed:
-        def __getattr__(self, name):
-            return getattr(solver, name)
-
-        def solve(self, p, w):
-            t0 = time.perf_counter()
-            o = solver.solve(p, w)
-            ms.append((time.perf_counter() - t0) * 1e3)
-            P.append(np.array(p, float))
-            W.append(np.array(w, float))
-            its.append(o.iterations)
-            plans.append(np.asarray(o.nu, float))
-            return o
+    def on_step(k, eta, res):
+        P.append(np.array(res.params, float))
+        W.append(np.array(res.warm, float))
+        its.append(res.outcome.iterations)
+        ms.append(solver.last_call_ms)
+        plans.append(np.asarray(res.outcome.nu, float))
 
     for path in paths:
-        run = autoberth.simulate(path, solver=Timed())
+        run = autoberth.simulate(path, solver=solver, on_step=on_step)
         runs[str(path)] = {"reason": run.reason, "t_end": float(run.t[-1])}
         print(f"  {path}: {run.reason} at {run.t[-1]:.2f} s", file=sys.stderr, flush=True)
-    ref = _reference(P, W)
-    judge = Formulation().cost_function
-    cost = np.array([float(judge(nu.ravel(), p)) for nu, p in zip(plans, P)])
-    its, ms = np.asarray(its), np.asarray(ms)
-    big = np.abs(ref) >= 1e-3
-    ok = cost - ref <= 0.01 * np.abs(ref)
-    q = lambda x: [float(np.median(x)), float(np.percentile(x, 95)), float(np.percentile(x, 99))]  # noqa: E731
-    return {"steps": len(P), "iterations": q(its), "ms": q(ms),
-            "at_cap": int(np.sum(its >= solver.settings.max_iterations)),
-            "within_1pct_where_cost_ge_1e-3": float(np.mean(ok[big])), "steps_cost_ge_1e-3": int(big.sum()),
-            "outside_1pct": int(np.sum(big & ~ok)), "runs": runs}
+    out = _figures(its, ms, plans, P, _reference(P, W), solver.settings.max_iterations)
+    return {**out, "runs": runs}
 
 
 def main(argv=None) -> int:
