@@ -32,7 +32,7 @@ PYEOF
     echo "$want" > "$stamp"
   fi
   # Code generation (skipped when the formulation and sizes are unchanged).
-  PYTHONPATH=python "$VENV/bin/python" -m autoberth.codegen
+  PYTHONPATH=python "$VENV/bin/python" codegen/generate.py
   # Release build of the pyo3 extension into the venv (cargo rebuilds only what changed).
   log "building the Rust solver (release)"
   local cargo_flags=()

@@ -140,20 +140,20 @@ def test_the_package_has_no_import_cycle():
     graph.pop("autoberth")
     assert len(graph) >= 20
     assert find_cycle(graph) is None, find_cycle(graph)
-    assert "autoberth.metrics" not in graph["autoberth.sim"]  # the loop imports no metrics
+    assert "autoberth.outputs.metrics" not in graph["autoberth.sim"]  # the loop imports no metrics
 
 
 @pytest.mark.parametrize("module", ["mpc", "supervisor", "problem"])
 def test_the_controller_functions_fit_on_a_screen(module):
-    tree = ast.parse((PACKAGE / f"{module}.py").read_text(encoding="utf-8"))
+    tree = ast.parse((PACKAGE / "control" / f"{module}.py").read_text(encoding="utf-8"))
     long = {n.name: n.end_lineno - n.lineno + 1 for n in ast.walk(tree)
             if isinstance(n, ast.FunctionDef) and n.end_lineno - n.lineno + 1 > 40}
     assert not long, long
 
 
 def test_controller_step_is_supervisor_builder_solve():
-    src = ast.get_source_segment((PACKAGE / "mpc.py").read_text(encoding="utf-8"), next(
-        n for n in ast.walk(ast.parse((PACKAGE / "mpc.py").read_text(encoding="utf-8")))
+    src = ast.get_source_segment((PACKAGE / "control" / "mpc.py").read_text(encoding="utf-8"), next(
+        n for n in ast.walk(ast.parse((PACKAGE / "control" / "mpc.py").read_text(encoding="utf-8")))
         if isinstance(n, ast.FunctionDef) and n.name == "step"))
     order = [src.index(call) for call in ("_replan_if_asked(", "supervisor.targets(",
                                           "build_parameters(", "keeper.solve(")]

@@ -11,12 +11,12 @@ from shapely.geometry import Polygon as ShapelyPolygon
 
 import autoberth
 from autoberth import geometry
-from autoberth.approach import berth_requirements, plan_approach, route_maps
-from autoberth.mpc import MpcConfig, plan_route
+from autoberth.planning.approach import berth_requirements, plan_approach, route_maps
+from autoberth.control.mpc import MpcConfig, plan_route
 from autoberth.scenario import parse_scenario
 from autoberth.sim import swept_clearance
-from autoberth.supervisor import Mode, Supervisor
-from autoberth.world import Snapshot
+from autoberth.control.supervisor import Mode, Supervisor
+from autoberth.sim.world import Snapshot
 
 SCENARIOS = __import__("pathlib").Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -77,7 +77,7 @@ def test_the_approach_is_lined_up_on_the_berth_and_clear_on_the_real_hull(oppose
 
 
 def test_the_turn_at_the_staging_point_is_checked_from_the_heading_before_a_stub():
-    from autoberth.approach import _arrival
+    from autoberth.planning.approach import _arrival
 
     # a staging point snapped into the padding ends the path with a stub a few cm long, at right
     # angles to the way the boat really arrives (south)
@@ -92,7 +92,7 @@ def test_the_turn_at_the_staging_point_is_checked_from_the_heading_before_a_stub
 
 
 def test_the_stub_into_a_staging_point_in_the_padding_is_cut():
-    from autoberth.approach import _without_stub
+    from autoberth.planning.approach import _without_stub
 
     path = np.array([[12.0, 15.0], [51.65, 26.35], [51.75, 32.5], [50.95, 32.5]])
     assert np.array_equal(_without_stub(path, 6.25), path[[0, 1, 3]])  # straight into the point
@@ -116,7 +116,7 @@ def test_a_start_that_rounds_the_pier_head_docks_in_its_time():
 
 
 def test_a_larger_buffer_is_kept_where_the_harbor_allows_it_and_dropped_where_not(opposed):
-    from autoberth.approach import HULL_BUFFER, _checker
+    from autoberth.planning.approach import HULL_BUFFER, _checker
 
     maps = route_maps(opposed.harbor, opposed.vessel)
     base = plan_approach(opposed, opposed.harbor, maps, opposed.start)

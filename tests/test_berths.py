@@ -1,4 +1,4 @@
-"""The berth generator (autoberth.berths): generated berths, seeded random starts, a docked variant."""
+"""The berth generator (autoberth.suite.berths): generated berths, seeded random starts, a docked variant."""
 from __future__ import annotations
 
 import csv
@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 import autoberth
-from autoberth import berths, geometry
+from autoberth.suite import berths
+from autoberth import geometry
 from autoberth.scenario import Goal, Harbor, Scenario, Vessel
 
 L, B = 12.5, 3.9

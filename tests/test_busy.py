@@ -10,7 +10,7 @@ import pytest
 
 from autoberth.api import simulate
 from autoberth.cli import solve_time_table
-from autoberth.metrics import compute_metrics
+from autoberth.outputs.metrics import compute_metrics
 from autoberth.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1] / "scenarios"
@@ -50,8 +50,8 @@ def test_busy_harbor_docks_without_contact_and_the_traffic_comes_close(name):
     # Within the MPC's reach (ProblemSpec.reach: the farthest the boat can go in one horizon,
     # plus half a hull): every scenario puts a vessel into the moving slots on the way (the
     # route keeps its own distance, so how close varies).
-    from autoberth.mpc import MpcConfig
-    from autoberth.problem import ProblemSpec
+    from autoberth.control.mpc import MpcConfig
+    from autoberth.control.problem import ProblemSpec
     assert min(per) < ProblemSpec.of(sc, MpcConfig()).reach, per
     assert len(run.solver_iterations) == len(run.solve_ms) and run.solver_iterations.min() >= 0
 

@@ -7,12 +7,12 @@ import pytest
 
 import autoberth
 from autoberth import cli
-from autoberth.can_codec import (SETPOINT_MESSAGES, SETPOINT_SIGNALS, STATE_MESSAGES, Codec, eq334,
+from autoberth.bus.codec import (SETPOINT_MESSAGES, SETPOINT_SIGNALS, STATE_MESSAGES, Codec, eq334,
                                  heading_to_psi, psi_to_heading)
-from autoberth.can_plant import CanPlant
-from autoberth.can_rig import BusFaults, garbage_frame, ramp_to_zero
-from autoberth.geodesy import KROSSHOLMEN, LocalFrame, equirectangular_error, frame_for
-from autoberth.mpc import MpcConfig
+from autoberth.bus.plant import CanPlant
+from autoberth.bus.rig import BusFaults, garbage_frame, ramp_to_zero
+from autoberth.bus.geodesy import KROSSHOLMEN, LocalFrame, equirectangular_error, frame_for
+from autoberth.control.mpc import MpcConfig
 
 SMALL = "scenarios/small.toml"
 DECEL = MpcConfig().stop_decel

@@ -7,14 +7,14 @@ import pytest
 
 import autoberth
 from autoberth.api import simulate
-from autoberth.metrics import compute_metrics
-from autoberth.mpc import Controller, MpcConfig
+from autoberth.outputs.metrics import compute_metrics
+from autoberth.control.mpc import Controller, MpcConfig
 from autoberth.plants import KinematicPlant
 from autoberth.scenario import load_scenario
 from autoberth.solvers import make_solver
 from autoberth.solvers.base import SolveOutcome
-from autoberth.supervisor import Mode, Route, Supervisor
-from autoberth.world import Snapshot
+from autoberth.control.supervisor import Mode, Route, Supervisor
+from autoberth.sim.world import Snapshot
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -107,7 +107,7 @@ def test_controlled_stop_decelerates_within_limits(small):
 def supervisor(small):
     """A supervisor on the small scenario's direct route (the visibility-graph path straight to
     the berth, no approach leg; no solver needed)."""
-    from autoberth import planner
+    from autoberth.planning import planner
 
     config = MpcConfig()
     path = planner.plan_path(planner.padded_map(small.harbor, small.vessel), small.start[:2],
@@ -176,8 +176,8 @@ def test_a_turn_back_waits_for_room_to_turn():
     """Pointing back along its path 4 m off a pier face, the hull has no room to turn on the
     spot either way: the boat goes on along the path, says so once, checks again a second
     later, and turns where the footprint of the turn is clear."""
-    from autoberth import planner
-    from autoberth.approach import turn_room
+    from autoberth.planning import planner
+    from autoberth.planning.approach import turn_room
 
     sc = load_scenario(SCENARIOS / "shapes" / "t-pier.toml")  # the T's head: y 50..58, x 40..100
     start = np.array([70.0, 62.0])
@@ -218,7 +218,7 @@ def test_a_lagging_boat_closes_on_an_obstacle_slowly_and_runs_along_it_faster(sm
     """``slow_zone_along`` (the dynamic plant's settings): in transit and on the legs the slow
     zone bounds the speed towards an obstacle, the gentler zone the whole speed; turning (the
     staging turn, a turn back) and without it, the slow zone bounds every motion."""
-    from autoberth import planner
+    from autoberth.planning import planner
 
     config = MpcConfig(slow_zone=(2.0, 0.25, 0.05), slow_zone_along=(1.5, 0.5, 0.1))
     path = planner.plan_path(planner.padded_map(small.harbor, small.vessel), small.start[:2],
@@ -257,8 +257,8 @@ def test_a_lagging_boat_moves_over_for_an_overtaking_vessel_and_back_once_it_is_
     away from it until the line clears its zone (``Targets.lane_offset``), within the free
     water; not a slower vessel, one far astern, one whose zone clears the line already, one
     past the bow, nor on the kinematic plant."""
-    from autoberth import planner
-    from autoberth.problem import ProblemSpec, build_map, build_parameters
+    from autoberth.planning import planner
+    from autoberth.control.problem import ProblemSpec, build_map, build_parameters
     from autoberth.scenario import Traffic
     from shapely.geometry import LineString
 
@@ -321,8 +321,8 @@ def test_a_lagging_boat_moves_out_of_the_band_a_head_on_vessel_sweeps(small):
     move (starboard on a tie), and back once it is past the stern; not for a vessel crossing,
     one far ahead, one whose band clears the line, one met beyond a bend of the path, nor on
     the kinematic plant."""
-    from autoberth import planner
-    from autoberth.problem import ProblemSpec
+    from autoberth.planning import planner
+    from autoberth.control.problem import ProblemSpec
     from autoberth.scenario import Traffic
 
     config = MpcConfig(give_way=True, traffic_buffer=2.0, traffic_lag=1.5)
@@ -383,7 +383,7 @@ def test_a_lagging_boat_gives_way_to_a_vessel_crossing_its_path_and_goes_on_once
     ahead when the boat gets there stops it short of the vessel's zone (the surge ahead and the
     target; crabbing and backing stay free); not a vessel along the path, one it passes well
     ahead of, one it is already in the zone of, nor on the kinematic plant."""
-    from autoberth import planner
+    from autoberth.planning import planner
     from autoberth.scenario import Traffic
 
     config = MpcConfig(give_way=True, traffic_buffer=2.0, traffic_lag=1.5)
@@ -395,7 +395,7 @@ def test_a_lagging_boat_gives_way_to_a_vessel_crossing_its_path_and_goes_on_once
     n = np.array([-np.sin(h), np.cos(h)])  # across the path
     cruise = np.array([small.vessel.cruise_speed, 0.0, 0.0])
 
-    from autoberth.problem import ProblemSpec, capped_bounds
+    from autoberth.control.problem import ProblemSpec, capped_bounds
 
     spec = ProblemSpec.of(small, config)
 

@@ -11,7 +11,7 @@ from shapely import union_all
 from shapely.geometry import LineString, Point, Polygon
 
 from autoberth import geometry as g
-from autoberth.planner import padded_map, plan_path
+from autoberth.planning.planner import padded_map, plan_path
 from autoberth.scenario import Harbor, Vessel, load_scenario, parse_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -178,7 +178,7 @@ def test_a_path_goes_into_the_corner_of_an_l_pier():
 
 
 def test_mpc_slots_take_the_pieces():
-    from autoberth.problem import build_map
+    from autoberth.control.problem import build_map
 
     sc = load_scenario(SHAPES / "finger-piers.toml")
     m = build_map(sc.harbor, sc)
@@ -212,8 +212,8 @@ def comb(fingers: int, x0: float = 10.0, y0: float = 40.0) -> list[tuple[float, 
 
 
 def test_many_pieces_share_the_nearest_first_slots():
-    from autoberth.mpc import MpcConfig
-    from autoberth.problem import build_map
+    from autoberth.control.mpc import MpcConfig
+    from autoberth.control.problem import build_map
 
     fingers = comb(20)
     assert len(g.convex_decomposition(fingers)) == 21

@@ -10,18 +10,18 @@ import pytest
 
 import autoberth
 from autoberth import cli
-from autoberth.dynamics import Allocation, Boat
-from autoberth.mpc import (DEFAULT_WEIGHTS, PLANT_ACCEL_SHARE, PLANT_APPROACH_BUFFER, PLANT_TRAFFIC_BUFFER,
+from autoberth.plants.dynamics import Allocation, Boat
+from autoberth.control.mpc import (DEFAULT_WEIGHTS, PLANT_ACCEL_SHARE, PLANT_APPROACH_BUFFER, PLANT_TRAFFIC_BUFFER,
                            PLANT_TRAFFIC_LAG, MpcConfig)
 import autoberth.api
 from autoberth.plants import PLANTS, DynamicPlant, Setpoint, check_environment, make_plant
-from autoberth.plant_report import capability
+from autoberth.plants.report import capability
 from autoberth.scenario import Environment, Sensors
-from autoberth.vessel_model import VesselError, load_vessel
-from autoberth.weather import GUST_BAND, Gusts, blendermann, norsok_spectrum
+from autoberth.plants.vessel_model import DEFAULT_VESSEL, VesselError, load_vessel
+from autoberth.plants.weather import GUST_BAND, Gusts, blendermann, norsok_spectrum
 
 ROOT = Path(__file__).resolve().parents[1]
-VESSEL = load_vessel(ROOT / "vessels" / "cranchi-e41.toml")
+VESSEL = load_vessel(DEFAULT_VESSEL)
 
 
 def run_boat(boat: Boat, seconds: float, tau=(0.0, 0.0, 0.0), h=0.02):
@@ -219,7 +219,7 @@ def test_the_capability_matches_the_analytic_top_speed():
 # -- vessel files ------------------------------------------------------------------------------
 
 def bad_vessel(tmp_path, old: str, new: str) -> Path:
-    text = (ROOT / "vessels" / "cranchi-e41.toml").read_text()
+    text = (DEFAULT_VESSEL).read_text()
     assert old in text
     path = tmp_path / "bad.toml"
     path.write_text(text.replace(old, new, 1))
@@ -306,7 +306,7 @@ def test_the_mpc_settings_for_the_plant_are_derived_from_the_vessel_model():
     assert cfg.berthing == (base.berthing[0] / 2, base.berthing[1] / 2)
     assert cfg.approach_buffer == PLANT_APPROACH_BUFFER > base.approach_buffer
     # it keeps farther from moving vessels (it dodges later than it plans), not from moored ones
-    from autoberth.problem import ProblemSpec
+    from autoberth.control.problem import ProblemSpec
     from autoberth.scenario import Traffic
 
     spec, kin = ProblemSpec.of(sc, cfg), ProblemSpec.of(sc, base)

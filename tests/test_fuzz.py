@@ -33,18 +33,19 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from autoberth import _solver as ext
-from autoberth import geometry, planner
+from autoberth import geometry
+from autoberth.planning import planner
 from autoberth.api import simulate
-from autoberth.metrics import compute_metrics
-from autoberth.mpc import Controller
+from autoberth.outputs.metrics import compute_metrics
+from autoberth.control.mpc import Controller
 from autoberth.outputs import write_outputs
-from autoberth.planner import PlanningError
+from autoberth.planning.planner import PlanningError
 from autoberth.scenario import (FieldError, Harbor, Scenario, ScenarioError, Vessel, load_scenario,
                                 parse_scenario)
 from autoberth.solvers import make_solver
 from autoberth.solvers.base import SolveOutcome
 from autoberth.solvers.panoc import compiled_solver
-from autoberth.world import Snapshot
+from autoberth.sim.world import Snapshot
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"

@@ -7,7 +7,7 @@ here, saying where it parts; after an intended behaviour change record them agai
 """
 import pytest
 
-from autoberth import golden
+from autoberth.suite import golden
 from autoberth.outputs import write_trajectory
 
 SHIPPED = golden.shipped_scenarios()

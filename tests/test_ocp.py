@@ -696,7 +696,7 @@ def test_slot_encodings_place_each_field_by_name():
 
 
 def test_the_rust_layout_is_emitted_from_the_encodings():
-    from autoberth.codegen import layout_rs
+    from codegen.generate import layout_rs
 
     text = layout_rs(SIZES)
     for enc in ocp.ENCODINGS:
@@ -718,7 +718,7 @@ def test_the_rust_layout_is_emitted_from_the_encodings():
 
 def hull_slot(vertices, margin):
     """A static slot with only the hull terms on: the polygon grown by ``margin``."""
-    from autoberth.problem import StaticSlots
+    from autoberth.control.problem import StaticSlots
 
     return StaticSlots([np.asarray(vertices, float)], circle_pads=[margin], margins=[margin],
                        hull_half=(6.25, 1.95)).encoded[0]

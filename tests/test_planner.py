@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, Polygon
 
 from autoberth import geometry
-from autoberth.planner import PaddedMap, PathTracker, PlanningError, padded_map, plan_path
+from autoberth.planning.planner import PaddedMap, PathTracker, PlanningError, padded_map, plan_path
 from autoberth.scenario import Harbor, Vessel
 
 VESSEL = Vessel()  # 12.5 x 3.9 m, padding 2.853 + 0.5 = 3.353 m

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from autoberth import geometry, load_scenario, suite
-from autoberth.report import REPORT_COLUMNS
+from autoberth.suite.report import REPORT_COLUMNS
 from autoberth.solvers.base import SolveOutcome
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -152,7 +152,7 @@ def test_random_variants_are_reproducible_and_every_start_is_clear():
 
 
 def test_a_variant_farther_from_the_berth_gets_a_longer_time_limit():
-    from autoberth.mpc import plan_route
+    from autoberth.control.mpc import plan_route
 
     sc = load_scenario(ROOT / "scenarios" / "shapes" / "t-pier.toml")
 

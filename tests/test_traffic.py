@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from autoberth.api import simulate
-from autoberth.metrics import compute_metrics
-from autoberth.mpc import MpcConfig
+from autoberth.outputs.metrics import compute_metrics
+from autoberth.control.mpc import MpcConfig
 from autoberth.scenario import ScenarioError, load_scenario, parse_scenario
-from autoberth.world import World
+from autoberth.sim.world import World
 
 TRAFFIC = Path(__file__).resolve().parents[1] / "scenarios" / "traffic"
 NAMES = ["crossing-ferry", "overtaking", "leaving-berth", "stops-in-channel", "obstacle-appears",

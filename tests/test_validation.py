@@ -29,11 +29,12 @@ import pytest
 from shapely.geometry import Polygon as ShapelyPolygon
 
 from autoberth import _solver as ext
-from autoberth import geometry, ocp, planner
+from autoberth import geometry, ocp
+from autoberth.planning import planner
 from autoberth.ocp import Formulation, ParamLayout, Sizes
-from autoberth.planner import PathTracker, PlanningError
+from autoberth.planning.planner import PathTracker, PlanningError
 from autoberth.scenario import FieldError, Harbor, ScenarioError, Vessel, load_scenario, parse_scenario
-from autoberth.world import Snapshot
+from autoberth.sim.world import Snapshot
 from autoberth.solvers.panoc import compiled_solver
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -528,7 +529,7 @@ CASES: list[Case] = [
     Case("mpc", "Snapshot: t = nan", lambda: Snapshot(t=NAN, eta=(12, 15, 0), nu=(0, 0, 0)),
          ValueError, "t must be a finite time >= 0 s, got nan"),
     Case("mpc", "MpcConfig(stop_decel=(nan, 0.25, 0.15))",
-         lambda: __import__("autoberth.mpc", fromlist=["x"]).MpcConfig(stop_decel=(NAN, 0.25, 0.15)),
+         lambda: __import__("autoberth.control.mpc", fromlist=["x"]).MpcConfig(stop_decel=(NAN, 0.25, 0.15)),
          ValueError, "MpcConfig.stop_decel must be 3 finite numbers > 0, got (nan, 0.25, 0.15)"),
     # --- the command line ----------------------------------------------------------------------
     Case("cli", "dock bad.toml with start.pose = [nan, 15, 0]",

@@ -3,7 +3,7 @@
     OPENBLAS_NUM_THREADS=1 .venv/bin/python tools/berth_sweep.py scenarios/krossholmen.toml \
         --starts 3 --seed 0 --out /tmp/krossholmen-berths.csv
 
-The runs are ``autoberth.berths.variants(scenario, starts, seed)``: a berth ``offset`` m off every
+The runs are ``autoberth.suite.berths.variants(scenario, starts, seed)``: a berth ``offset`` m off every
 obstacle face at least a hull long, in both headings, each from ``starts`` random start poses
 (seeded, so the same arguments give the same runs). Each run is docked on the kinematic plant
 (``--plant dynamic`` or ``can``: that plant, calm, with ``MpcConfig.for_plant``'s settings)
@@ -28,9 +28,11 @@ from pathlib import Path
 import numpy as np
 
 import autoberth
-from autoberth import approach, berths, geometry
-from autoberth.approach import berth_requirements
-from autoberth.metrics import margin_series
+from autoberth.planning import approach
+from autoberth.suite import berths
+from autoberth import geometry
+from autoberth.planning.approach import berth_requirements
+from autoberth.outputs.metrics import margin_series
 
 COLUMNS = ("name", "berth", "start_x", "start_y", "start_psi_deg", "goal_x", "goal_y",
            "goal_psi_deg", "docked", "collision", "reason", "time_s", "final_position_error_m",

@@ -7,7 +7,7 @@
 A golden run is the trajectory (t, x, y, psi, u, v, r at full precision), the reason the run
 ended and its events, gzip-compressed JSON with no timestamp, so that recording twice gives the
 same bytes. Runs are reproducible (PANOC stops on its tolerance or iteration cap, never on the
-clock), so a check is exact up to ``autoberth.golden.TOLERANCE``.
+clock), so a check is exact up to ``autoberth.suite.golden.TOLERANCE``.
 """
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from autoberth import golden
+from autoberth.suite import golden
 
 
 def main(argv=None) -> int:

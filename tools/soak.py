@@ -386,7 +386,7 @@ def _fuzz_python_layer(rng, wrapper, p, base, stats: FuzzStats, outcome_type) ->
 def docking(name: str, solver) -> dict:
     """One full docking: closed loop, metrics, strict JSON (no NaN)."""
     from autoberth.api import simulate
-    from autoberth.metrics import compute_metrics
+    from autoberth.outputs.metrics import compute_metrics
 
     run = simulate(load(name), solver=solver)
     m = compute_metrics(run)

@@ -24,9 +24,9 @@ import sys
 import time
 
 import autoberth
-from autoberth.metrics import compute_metrics
-from autoberth.can_rig import BusFaults
-from autoberth.mpc import MpcConfig
+from autoberth.outputs.metrics import compute_metrics
+from autoberth.bus.rig import BusFaults
+from autoberth.control.mpc import MpcConfig
 from autoberth.scenario import Environment
 
 DIRECTIONS = (("N", 0.0), ("E", 90.0), ("S", 180.0), ("W", 270.0))
@@ -40,7 +40,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=1, help="gust seed (default 1)")
     ap.add_argument("--acc-r", type=float, default=None, help="MPC weight acc_r (default: MpcConfig's)")
     ap.add_argument("--cruise", type=float, default=None, help="vessel cruise speed m/s (default: the scenario's)")
-    ap.add_argument("--vessel", default=None, help="vessel file (default vessels/cranchi-e41.toml)")
+    ap.add_argument("--vessel", default=None, help="vessel file (default: the shipped cranchi-e41)")
     ap.add_argument("--plant", default="dynamic", choices=("dynamic", "can"), help="default dynamic")
     ap.add_argument("--bus-drop", type=float, default=0.0, help="--plant can: frame loss probability")
     ap.add_argument("--bus-delay", type=float, default=0.0, help="--plant can: largest frame delay s")

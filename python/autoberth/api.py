@@ -15,13 +15,13 @@ from typing import Callable
 import numpy as np
 
 from . import sim
-from .mpc import Controller, MpcConfig
-from .can_plant import CanPlant
-from .can_rig import BusFaults
+from .control.mpc import Controller, MpcConfig
+from .bus.plant import CanPlant
+from .bus.rig import BusFaults
 from .plants import Plant, check_environment, make_plant
 from .scenario import Scenario, load_scenario
 from .solvers import Solver, make_solver
-from .world import World
+from .sim.world import World
 
 __all__ = ["Run", "dock", "plan", "simulate"]
 
@@ -40,7 +40,7 @@ def plan(scenario: Scenario | str | Path) -> np.ndarray:
     Returns
     -------
     (M, 2) array of x, y (m): the route a docking starts with: the visibility-graph path over the
-    padded harbor to the approach's staging point, then the berth (``autoberth.approach``).
+    padded harbor to the approach's staging point, then the berth (``autoberth.planning.approach``).
 
     Raises
     ------
@@ -48,7 +48,7 @@ def plan(scenario: Scenario | str | Path) -> np.ndarray:
         No path, or no approach of the kind ``goal.approach`` asks for (one line naming start,
         berth and why).
     """
-    from .mpc import plan_route
+    from .control.mpc import plan_route
 
     sc = _scenario(scenario)
     return plan_route(sc, sc.harbor, sc.start).path
@@ -110,7 +110,7 @@ def dock(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
     progress : called as ``progress(t, time_limit)`` after every step.
     vessel : the vessel file (or ``VesselModel``) of the dynamic plant; default
         ``vessels/cranchi-e41.toml``.
-    bus : ``plant="can"``: the bus faults (``autoberth.can_rig.BusFaults``: drop, delay, garbage,
+    bus : ``plant="can"``: the bus faults (``autoberth.bus.rig.BusFaults``: drop, delay, garbage,
         silent_after, seed); None for a perfect bus.
     geodesy : ``plant="can"``: ``"wgs84"`` (pymap3d, exact) or ``"equirectangular"`` (the
         thesis's eqs. 3.30-3.33) between the local frame and latitude/longitude.
@@ -163,7 +163,7 @@ class Run:
 
     @cached_property
     def _metrics(self) -> dict:
-        from .metrics import compute_metrics
+        from .outputs.metrics import compute_metrics
 
         return compute_metrics(self.result)
 

@@ -63,7 +63,7 @@ def _can_kwargs(args) -> dict:
     and need, ``--plant can``); {} when none is given."""
     import math
 
-    from .can_rig import MAX_DELAY_S, BusFaults
+    from .bus.rig import MAX_DELAY_S, BusFaults
 
     checks = (("--bus-drop", args.bus_drop, "a probability in [0, 1]", lambda x: 0 <= x <= 1),
               ("--bus-delay", args.bus_delay, f"in [0, {MAX_DELAY_S:g}] s", lambda x: 0 <= x <= MAX_DELAY_S),
@@ -98,8 +98,8 @@ def cmd_rig(args) -> int:
     """The EVC rig side alone on a real bus (or python-can's virtual one), on the wall clock."""
     import can
 
-    from .can_plant import BusOpenError, run_rig
-    from .vessel_model import VesselError
+    from .bus.plant import BusOpenError, run_rig
+    from .plants.vessel_model import VesselError
 
     scenario = _load(args.scenario)
     if args.duration is not None and not args.duration > 0:
@@ -121,7 +121,7 @@ def _plant_kwargs(args) -> dict:
     """``simulate``'s plant and vessel from dock's ``--plant`` and ``--vessel``, the vessel file
     loaded (and so checked) before any simulation starts."""
     from .plants import PLANTS
-    from .vessel_model import VesselError, load_vessel
+    from .plants.vessel_model import VesselError, load_vessel
 
     plant = args.plant or "kinematic"
     if plant not in PLANTS and plant != "can":
@@ -140,8 +140,8 @@ def _plant_kwargs(args) -> dict:
 
 def cmd_vessel(args) -> int:
     """Print what a vessel file's boat can do beside the MPC's kinematic bounds."""
-    from .plant_report import capability, capability_table
-    from .vessel_model import VesselError, load_vessel
+    from .plants.report import capability, capability_table
+    from .plants.vessel_model import VesselError, load_vessel
 
     try:
         vessel = load_vessel(args.file)
@@ -149,7 +149,7 @@ def cmd_vessel(args) -> int:
         raise CliError(str(exc)) from None
     print(f"{vessel.name} ({vessel.source}): the dynamic plant, measured open loop on its model")
     print()
-    from .mpc import MpcConfig
+    from .control.mpc import MpcConfig
 
     print("\n".join(capability_table(capability(vessel), MpcConfig().stop_decel)))
 
@@ -166,7 +166,7 @@ def cmd_vessel(args) -> int:
 def cmd_dock(args) -> int:
     from .api import simulate
     from .outputs import write_outputs
-    from .planner import PlanningError
+    from .planning.planner import PlanningError
     from .plants import check_environment
     from .scenario import ScenarioError
 
@@ -223,7 +223,7 @@ def cmd_bench(args) -> int:
     scenarios = [_load(s) for s in args.scenarios]
     default = Sizes()
     if set(args.horizon) != {default.horizon} or set(args.static_slots) != {default.n_static}:
-        from .scaling import run_scaling
+        from .bench.scaling import run_scaling
 
         run_scaling(list(args.scenarios), args.horizon, args.static_slots, Path(args.out),
                     log=lambda msg: print(f"scaling: {msg}", file=sys.stderr, flush=True))
@@ -240,8 +240,8 @@ def cmd_table(args) -> int:
     from dataclasses import replace
 
     from .api import simulate
-    from .metrics import compute_metrics
-    from .planner import PlanningError
+    from .outputs.metrics import compute_metrics
+    from .planning.planner import PlanningError
     from .scenario import ScenarioError
 
     _check_solver(args.solver, "--solver")
@@ -317,7 +317,7 @@ def solve_time_table(paired) -> list[str]:
 
 
 def cmd_plan(args) -> int:
-    from . import planner
+    from .planning import planner
 
     scenario = _load(args.scenario)
     try:
@@ -390,7 +390,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="kinematic (default: the MPC's own model), dynamic (the boat in wind and "
                         "current behind the EVC rig) or can (the dynamic plant behind a CAN bus)")
     d.add_argument("--vessel", default=None, metavar="FILE",
-                   help="vessel file of the dynamic plant (default vessels/cranchi-e41.toml)")
+                   help="vessel file of the dynamic plant (default: the shipped cranchi-e41)")
     bus = d.add_argument_group("the CAN plant (--plant can; docs/can.md)")
     bus.add_argument("--bus-drop", type=float, metavar="P", help="probability that a frame is lost")
     bus.add_argument("--bus-delay", type=float, metavar="S", help="largest extra latency of a frame (s, <= 0.2)")
@@ -446,7 +446,7 @@ def build_parser() -> argparse.ArgumentParser:
     su.set_defaults(func=cmd_suite)
     ve = sub.add_parser("vessel", help="what a vessel file's boat can do, beside the MPC's bounds")
     ve.add_argument("file", nargs="?", default=None, metavar="FILE",
-                    help="vessel file (default vessels/cranchi-e41.toml)")
+                    help="vessel file (default: the shipped cranchi-e41)")
     ve.set_defaults(func=cmd_vessel)
     p = sub.add_parser("plan", help="print the planned path of a scenario")
     p.add_argument("scenario")

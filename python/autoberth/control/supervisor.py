@@ -8,7 +8,7 @@ and never touches the parameter vector. Every mode change and every decision is 
 Modes (:class:`Mode`):
 
 - ``transit``: follow the path, the terminal target one cruise-horizon ahead on it;
-- ``staging``: near the approach's staging point (:mod:`autoberth.approach`): slow down, stop
+- ``staging``: near the approach's staging point (:mod:`autoberth.planning.approach`): slow down, stop
   there and turn to the berth heading, in the direction whose footprint was checked clear;
 - ``approach``: the leg into the berth bow first (or, on the direct fallback route, the final
   approach where the berth heading ramps in and the surge reference slows to zero);
@@ -40,12 +40,12 @@ import shapely
 import shapely.ops
 from shapely.geometry import Polygon as ShapelyPolygon
 
-from . import geometry
-from .approach import DIRECT, Approach, ApproachPlan, turn_room
-from .ocp import WEIGHT_NAMES, weights_vector
-from .planner import PathTracker
-from .scenario import Scenario, Traffic
-from .world import Snapshot
+from .. import geometry
+from ..planning.approach import DIRECT, Approach, ApproachPlan, turn_room
+from ..ocp import WEIGHT_NAMES, weights_vector
+from ..planning.planner import PathTracker
+from ..scenario import Scenario, Traffic
+from ..sim.world import Snapshot
 
 __all__ = ["Mode", "ReplanRequest", "Route", "Supervisor", "Targets"]
 
@@ -166,7 +166,7 @@ class Supervisor:
     Parameters
     ----------
     scenario : the run's scenario (vessel, berth).
-    config : ``autoberth.mpc.MpcConfig``.
+    config : ``autoberth.control.mpc.MpcConfig``.
     route : the first planned route.
     vessel_axes : callable, a ``Traffic`` -> the semi-axes of its ellipse as the MPC sees it
         (``problem.ProblemSpec.mpc_axes``); needed for ``config.give_way``.
@@ -210,7 +210,7 @@ class Supervisor:
         self._caps = _SpeedCaps(scenario, config)
         self._free = None  # the planner's free water, for the terminal target's line of sight
         try:
-            from .approach import route_maps
+            from ..planning.approach import route_maps
             self._free = route_maps(scenario.harbor, scenario.vessel)[-1].free
             shapely.prepare(self._free)
         except Exception:  # no map (a hand-built harbor the planner rejects): aim along the path

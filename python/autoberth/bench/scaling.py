@@ -21,15 +21,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .codegen import ROOT, WRAPPER, generate
-from .ocp import Sizes
-from .solvers.panoc import EXTENSION_ENV
+from ..ocp import Sizes
+from ..solvers.panoc import EXTENSION_ENV
 
 _WRAPPER_FILES = ("Cargo.toml", "Cargo.lock", "build.rs", "src/lib.rs", "src/native.rs")
 
 
 def _build(sizes: Sizes, base: Path, log) -> dict:
     """Generate and compile the extension for ``sizes``; return paths and timings."""
+    from codegen.generate import ROOT, WRAPPER, generate  # the checkout's generator (sys.path)
+
     tree = base / sizes.tag()  # a mirror of the repository's layout for this size
     t0 = time.perf_counter()
     crate = generate(sizes, tree / "build" / "solver")
@@ -58,11 +59,11 @@ def _build(sizes: Sizes, base: Path, log) -> dict:
 
 def _worker(sizes: Sizes, scenarios: list[str]) -> dict:
     """Run inside a process whose AUTOBERTH_SOLVER_EXTENSION names the per-size build."""
-    from .api import simulate
-    from .metrics import compute_metrics
-    from .mpc import MpcConfig
-    from .scenario import load_scenario
-    from .solvers.panoc import PanocSolver
+    from ..api import simulate
+    from ..outputs.metrics import compute_metrics
+    from ..control.mpc import MpcConfig
+    from ..scenario import load_scenario
+    from ..solvers.panoc import PanocSolver
 
     ms, its, eval_us, grad_us, docked = [], [], [], [], []
     for path in scenarios:
@@ -102,7 +103,7 @@ def run_scaling(scenarios: list[str], horizons, slots, out: Path, log=print) -> 
         sizes = Sizes(horizon=n, n_static=s)
         b = _build(sizes, base, log)
         log(f"running {sizes.tag()} on {len(scenarios)} scenario(s) ...")
-        r = subprocess.run([sys.executable, "-m", "autoberth.scaling", "--worker", str(n), str(s),
+        r = subprocess.run([sys.executable, "-m", "autoberth.bench.scaling", "--worker", str(n), str(s),
                             *scenarios], capture_output=True, text=True,
                            env=dict(os.environ, **{EXTENSION_ENV: b["so"]}))
         if r.returncode != 0:

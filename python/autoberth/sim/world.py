@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .scenario import Event, Harbor, Scenario, Traffic
+from ..scenario import Event, Harbor, Scenario, Traffic
 
 
 def _vector(name: str, x, labels: str) -> np.ndarray:

@@ -32,11 +32,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .api import simulate
-from .metrics import compute_metrics
-from .mpc import MpcConfig
-from .ocp import Formulation, Sizes
-from .solvers import Status, make_solver
+from ..api import simulate
+from ..outputs.metrics import compute_metrics
+from ..control.mpc import MpcConfig
+from ..ocp import Formulation, Sizes
+from ..solvers import Status, make_solver
 
 DRIVER = "panoc"
 ABS_SLACK = 1e-3  # cost units: "within 1 %" also passes within this absolute slack (tiny costs)
@@ -71,7 +71,7 @@ def _solver(name: str, sizes: Sizes):
     """A bench row by name: a registered solver, or PANOC with a real-time cap."""
     for cap in REALTIME_CAPS_MS:
         if name == realtime_name(cap):
-            from .solvers.panoc import PanocSettings, PanocSolver
+            from ..solvers.panoc import PanocSettings, PanocSolver
 
             solver = PanocSolver(sizes, settings=PanocSettings.realtime(cap))
             solver.name = name
@@ -92,7 +92,7 @@ def _cpu() -> str:
 def provenance() -> dict:
     import casadi
 
-    from .solvers.panoc import PanocSettings, extension
+    from ..solvers.panoc import PanocSettings, extension
 
     ext = extension()
     return {
@@ -374,7 +374,7 @@ def run_bench(scenarios, solver_names, horizons=(40,), out: Path = Path("bench-o
     from rich.console import Console
     from rich.progress import Progress
 
-    from .solvers.panoc import extension
+    from ..solvers.panoc import extension
 
     console = Console(stderr=True)
     prov = provenance()

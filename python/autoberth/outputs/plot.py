@@ -15,11 +15,11 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon as PolygonPatch
 
-from . import geometry
+from .. import geometry
 from .metrics import clearance_series, compute_metrics, traffic_ellipse
-from .scenario import Scenario
-from .solvers.base import Status
-from .sim import RunResult
+from ..scenario import Scenario
+from ..solvers.base import Status
+from ..sim import RunResult
 
 __all__ = ["animate_run", "plot_map", "plot_run"]
 
@@ -158,9 +158,9 @@ def plot_run(run: RunResult, metrics: dict | None = None, clearances=None) -> Fi
     ----------
     run : RunResult
     metrics : dict, optional
-        The result of :func:`autoberth.metrics.compute_metrics`, to avoid recomputing it.
+        The result of :func:`autoberth.outputs.metrics.compute_metrics`, to avoid recomputing it.
     clearances : optional
-        The result of :func:`autoberth.metrics.clearance_series`, likewise.
+        The result of :func:`autoberth.outputs.metrics.clearance_series`, likewise.
 
     Returns
     -------

@@ -8,7 +8,7 @@ suggested, and every problem is one line ``"<file>: <key>: <problem>"`` raised a
 :class:`VesselError` (a :class:`autoberth.scenario.ScenarioError`, so the command line prints it
 after ``autoberth:`` and exits 2).
 
->>> from autoberth.vessel_model import load_vessel
+>>> from autoberth.plants.vessel_model import load_vessel
 >>> v = load_vessel("vessels/cranchi-e41.toml")
 >>> round(v.hull.mass)
 12900
@@ -18,15 +18,16 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import MISSING, dataclass, field, fields
+from importlib import resources
 from pathlib import Path
 
-from .scenario import FieldError, ScenarioError, _Checker, _MISSING
+from ..scenario import FieldError, ScenarioError, _Checker, _MISSING
 
 __all__ = ["AddedMass", "BLENDERMANN", "BowThruster", "DEFAULT_VESSEL", "Damping", "Drives", "Hull",
            "RigTuning", "VesselError", "VesselModel", "Windage", "load_vessel", "parse_vessel"]
 
-#: the tracked default vessel file (the repository's root / vessels)
-DEFAULT_VESSEL = Path(__file__).resolve().parents[2] / "vessels" / "cranchi-e41.toml"
+#: the default vessel file, shipped as package data (``autoberth/plants/vessels/``)
+DEFAULT_VESSEL = Path(str(resources.files(__package__) / "vessels" / "cranchi-e41.toml"))
 MAX_FILE_BYTES = 1 << 20
 
 #: Blendermann (1994) wind-load rows, as in Fossen's MSS ``blendermann94.m``:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from .metrics import clearance_series, compute_metrics, trajectory_rows
 from .plot import animate_run, plot_run
-from .sim import RunResult
+from ..sim import RunResult
 
 __all__ = ["TRAJECTORY_HEADER", "write_outputs", "write_trajectory"]
 

@@ -5,9 +5,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import geometry
-from .scenario import Scenario
-from .plants import Setpoint
+from .. import geometry
+from ..scenario import Scenario
+from ..plants import Setpoint
 from .world import Snapshot
 
 __all__ = ["RunResult", "docked", "run"]
@@ -135,9 +135,9 @@ def run(scenario: Scenario, controller, plant, world, *, record_predictions: boo
 
     Parameters
     ----------
-    controller : ``autoberth.mpc.Controller`` (its config gives dt and the docked thresholds).
+    controller : ``autoberth.control.mpc.Controller`` (its config gives dt and the docked thresholds).
     plant : a ``autoberth.plants.Plant`` with the controller's dt.
-    world : ``autoberth.world.World`` (the true traffic and harbor).
+    world : ``autoberth.sim.world.World`` (the true traffic and harbor).
     progress : optional callable(t, time_limit) for progress bars.
     on_step : optional callable(k, eta, StepResult), e.g. the benchmark's paired solves.
     """

@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .can_codec import (SETPOINT_MESSAGES, STATE_MESSAGES, STATE_PERIOD_S, Codec, setpoint_part,
+from .codec import (SETPOINT_MESSAGES, STATE_MESSAGES, STATE_PERIOD_S, Codec, setpoint_part,
                         state_values)
-from .plants import Setpoint
+from ..plants import Setpoint
 
 __all__ = ["BusFaults", "Link", "MAX_DELAY_S", "PlantDriver", "Rig", "garbage_frame", "ramp_to_zero"]
 
@@ -197,8 +197,8 @@ class Rig:
     Parameters
     ----------
     plant : the underlying :class:`autoberth.plants.Plant` (see :class:`PlantDriver`).
-    frame : the :class:`autoberth.geodesy.LocalFrame` of the harbor.
-    codec : a :class:`autoberth.can_codec.Codec` (the rig's own: its clip counts are the rig's).
+    frame : the :class:`autoberth.bus.geodesy.LocalFrame` of the harbor.
+    codec : a :class:`autoberth.bus.codec.Codec` (the rig's own: its clip counts are the rig's).
     bus : a python-can bus.
     link : the :class:`Link` of frames from the controller (None on a real bus: no faults).
     garbage_rng : draws the garbage frames this side sends (None: no garbage).

@@ -1,14 +1,14 @@
 """``CanPlant`` (name ``"can"``): the boat behind a CAN bus, as in the thesis's Unity/EVC runs.
 
 Controller side (this class, in the caller's thread): each ``step`` converts the Table 3.1
-setpoints to (lat, lon) (:mod:`autoberth.geodesy`), encodes them (:mod:`autoberth.can_codec`),
+setpoints to (lat, lon) (:mod:`autoberth.bus.geodesy`), encodes them (:mod:`autoberth.bus.codec`),
 sends them on a python-can bus with a ``SimSync`` frame, and waits until the rig has simulated
 the control period; the NMEA 2000 state frames that reached it by then are decoded, converted
 back to the local frame, and returned as the :class:`~autoberth.plants.Measurement`.
 
-Rig side (:class:`autoberth.can_rig.Rig`, its own thread, python-can's in-process ``virtual``
+Rig side (:class:`autoberth.bus.rig.Rig`, its own thread, python-can's in-process ``virtual``
 interface): receives the setpoints, drives the underlying plant (the dynamic plant when
-``autoberth.dynamics`` provides one, else the kinematic plant; or as chosen), and sends the
+``autoberth.plants.dynamics`` provides one, else the kinematic plant; or as chosen), and sends the
 state frames at their NMEA rates.
 
 Lockstep in simulated time makes a run independent of thread scheduling and machine load; the
@@ -25,10 +25,10 @@ import threading
 
 import numpy as np
 
-from .can_codec import SETPOINT_MESSAGES, STATE_MESSAGES, Codec, heading_to_psi, setpoint_values
-from .can_rig import BusFaults, Link, Rig, garbage_frame, ramp_to_zero
+from .codec import SETPOINT_MESSAGES, STATE_MESSAGES, Codec, heading_to_psi, setpoint_values
+from .rig import BusFaults, Link, Rig, garbage_frame, ramp_to_zero
 from .geodesy import LocalFrame, frame_for
-from .plants import PLANTS, KinematicPlant, Measurement, Setpoint, make_plant
+from ..plants import PLANTS, KinematicPlant, Measurement, Setpoint, make_plant
 
 __all__ = ["BusOpenError", "CanPlant", "UNDERLYING", "open_bus", "run_rig"]
 
@@ -65,7 +65,7 @@ class CanPlant:
     dt : s, the control period.
     scenario : gives the harbor's origin (Krossholmen's if it has none) and is handed to the
         underlying plant's factory when that takes it.
-    faults : :class:`autoberth.can_rig.BusFaults` (none by default).
+    faults : :class:`autoberth.bus.rig.BusFaults` (none by default).
     geodesy : ``"wgs84"`` (pymap3d, exact) or ``"equirectangular"`` (thesis eqs. 3.30-3.33).
     underlying : ``"auto"``, ``"dynamic"`` or ``"kinematic"``: the plant the rig drives.
     vessel : the vessel file (or ``VesselModel``) of a dynamic underlying plant.

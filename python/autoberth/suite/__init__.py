@@ -9,7 +9,7 @@ each, in local worker processes or on a Dask cluster, and writes into DIR:
 - ``suite.csv``: one row per run, the columns of :data:`COLUMNS` in that order;
 - ``suite.md``: a markdown table and the summary;
 - ``summary.json``: the summary figures (:func:`summarize`) and every failure;
-- ``report.html``: a static, self-contained report (:mod:`autoberth.report`).
+- ``report.html``: a static, self-contained report (:mod:`autoberth.suite.report`).
 
 Rows
 ----
@@ -90,8 +90,8 @@ from pathlib import Path
 import numpy as np
 
 from .report import SUMMARY_LABELS, format_value, write_report
-from .supervisor import Mode
-from .scenario import Environment, Scenario, ScenarioError, load_scenario
+from ..control.supervisor import Mode
+from ..scenario import Environment, Scenario, ScenarioError, load_scenario
 
 __all__ = [
     "COLUMNS",
@@ -216,7 +216,7 @@ def collect(paths: Iterable[str | Path]) -> tuple[list[Scenario], list[tuple[str
 
 
 def _hull_keeps_margin_from_boundary(sc: Scenario) -> bool:
-    from . import geometry
+    from .. import geometry
 
     hull = geometry.hull_polygon(sc.start, sc.vessel.length, sc.vessel.beam)
     return geometry.boundary_clearance(hull, sc.harbor.boundary) >= sc.harbor.safety_margin
@@ -246,7 +246,7 @@ def random_variants(scenario: Scenario, index: int, count: int, seed: int,
     SuiteError
         No valid pose in ``MAX_DRAWS`` draws (a harbor with almost no free water).
     """
-    from .scenario import FieldError
+    from ..scenario import FieldError
 
     bx, by = np.asarray(scenario.harbor.boundary, dtype=float).T
     out = []
@@ -270,7 +270,7 @@ def random_variants(scenario: Scenario, index: int, count: int, seed: int,
 
 
 def _route_length(sc: Scenario) -> float | None:
-    from .mpc import plan_route
+    from ..control.mpc import plan_route
 
     try:
         route = plan_route(sc, sc.harbor, sc.start)
@@ -283,7 +283,7 @@ def _scaled_time_limit(scenario: Scenario, variant: Scenario) -> Scenario:
     """``variant`` with the scenario's ``time_limit`` scaled by the ratio of their planned route
     lengths, when the variant's is longer (a start across the harbor is not given the time of
     one beside the berth)."""
-    from .scenario import MAX_TIME_LIMIT
+    from ..scenario import MAX_TIME_LIMIT
 
     mine, theirs = _route_length(scenario), _route_length(variant)
     if not mine or not theirs or theirs <= mine:
@@ -476,8 +476,8 @@ def run_one(task: Task) -> dict:
     Never raises (``KeyboardInterrupt`` aside): any exception becomes a ``"failed"`` row whose
     ``failure`` is ``"<ExceptionType>: <message>"`` on one line.
     """
-    from .api import simulate
-    from .outputs import write_outputs
+    from ..api import simulate
+    from ..outputs import write_outputs
 
     t0 = time.perf_counter()
 

@@ -18,8 +18,8 @@ import numpy as np
 from shapely.geometry import LineString
 from shapely.geometry import Polygon as ShapelyPolygon
 
-from . import geometry
-from .scenario import FieldError, Goal, Scenario
+from .. import geometry
+from ..scenario import FieldError, Goal, Scenario
 
 __all__ = ["Berth", "pier_berths", "random_starts", "variants"]
 

@@ -6,10 +6,10 @@ kinematic plant is the thesis's one-to-one Python environment: the MPC's own mod
 the boat goes exactly where the first command says and the measured velocity is the command.
 
 The dynamic plant (:class:`DynamicPlant`, ``"dynamic"``) is a boat in the water behind the EVC
-rig: the rig (``autoberth.rig``) turns each period's Table 3.1 setpoints into demanded forces at
-50 Hz, the allocation and drives (``autoberth.dynamics``) produce them, and the hull moves under
+rig: the rig (``autoberth.plants.rig``) turns each period's Table 3.1 setpoints into demanded forces at
+50 Hz, the allocation and drives (``autoberth.plants.dynamics``) produce them, and the hull moves under
 them and under the scenario's wind and current; the measurement goes through the scenario's
-sensors (``autoberth.sensors``). Its vessel is a file (``autoberth.vessel_model``, default
+sensors (``autoberth.plants.sensors``). Its vessel is a file (``autoberth.plants.vessel_model``, default
 ``vessels/cranchi-e41.toml``).
 
 Driving a DynamicPlant from a bus (a CAN rig thread): call ``reset(eta)`` once, then
@@ -28,7 +28,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from .dynamics import Boat
-from .ocp import Formulation, Sizes
+from ..ocp import Formulation, Sizes
 from .rig import Rig
 from .sensors import SensorModel
 from .vessel_model import VesselModel, load_vessel
@@ -113,7 +113,7 @@ class DynamicPlant:
     Parameters
     ----------
     dt : the control period (s) one ``step`` advances.
-    vessel : a :class:`autoberth.vessel_model.VesselModel`, a vessel file, or None for
+    vessel : a :class:`autoberth.plants.vessel_model.VesselModel`, a vessel file, or None for
         ``vessels/cranchi-e41.toml``.
     environment : a scenario's ``Environment`` (wind, current, gusts, seed), or None for calm.
     sensors : a scenario's ``Sensors`` (noise, latency, seed), or None for ideal sensors.
@@ -287,7 +287,7 @@ def make_plant(name: str, dt: float, *, scenario=None, vessel=None) -> Plant:
     ------
     ValueError
         An unknown name, or a vessel for a plant that has none.
-    autoberth.vessel_model.VesselError
+    autoberth.plants.vessel_model.VesselError
         A bad vessel file (one line).
     """
     try:
@@ -313,7 +313,7 @@ def check_environment(scenario, plant) -> None:
     autoberth.ScenarioError
         One line naming the file, the environment and the plant.
     """
-    from .scenario import ScenarioError
+    from ..scenario import ScenarioError
 
     env = scenario.environment
     cls = PLANTS.get(plant) if isinstance(plant, str) else plant

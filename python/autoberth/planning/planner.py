@@ -27,8 +27,8 @@ from extremitypathfinder import PolygonEnvironment
 from shapely.geometry import LineString, MultiPolygon, Point, Polygon
 from shapely.geometry.polygon import orient
 
-from . import geometry
-from .scenario import Harbor, Vessel
+from .. import geometry
+from ..scenario import Harbor, Vessel
 
 __all__ = ["PlanningError", "PaddedMap", "padded_map", "plan_path", "PathTracker"]
 

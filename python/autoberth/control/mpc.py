@@ -2,8 +2,8 @@
 
 ``Controller.step`` is those three calls (plus a re-plan when the supervisor asks for one):
 
-- :mod:`autoberth.supervisor` turns the snapshot into immutable targets and owns the mode;
-- :mod:`autoberth.problem` turns (snapshot, targets, map) into the parameter vector;
+- :mod:`autoberth.control.supervisor` turns the snapshot into immutable targets and owns the mode;
+- :mod:`autoberth.control.problem` turns (snapshot, targets, map) into the parameter vector;
 - :class:`PlanKeeper` solves warm-started from the shifted previous plan and falls back to it,
   or to a controlled stop, when a solve is unusable.
 """
@@ -16,14 +16,15 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from . import geometry, planner
-from .ocp import NU, WEIGHT_NAMES, Formulation, Sizes
-from .approach import HULL_BUFFER, plan_approach, route_maps
+from .. import geometry
+from ..planning import planner
+from ..ocp import NU, WEIGHT_NAMES, Formulation, Sizes
+from ..planning.approach import HULL_BUFFER, plan_approach, route_maps
 from .problem import MpcMap, ProblemSpec, build_map, build_parameters, capped_bounds
-from .scenario import Harbor, Scenario, Traffic, Vessel
-from .solvers.base import SolveOutcome, Solver, Status
+from ..scenario import Harbor, Scenario, Traffic, Vessel
+from ..solvers.base import SolveOutcome, Solver, Status
 from .supervisor import Mode, ReplanRequest, Route, Supervisor, Targets
-from .world import Snapshot
+from ..sim.world import Snapshot
 
 # Tuned on the shipped scenarios (kinematic plant, default sizes).
 DEFAULT_WEIGHTS = MappingProxyType({
@@ -84,7 +85,7 @@ class MpcConfig:
     berthing: tuple[float, float] = (0.15, 0.05)
     approach_decel: float = 0.05  # m/s^2: the velocity reference brakes to a stop at this rate
     # m beyond safety_margin the real hull keeps in the approach's checks (staging pose, leg,
-    # turn), when some candidate allows it (autoberth.approach): HULL_BUFFER for the kinematic
+    # turn), when some candidate allows it (autoberth.planning.approach): HULL_BUFFER for the kinematic
     # plant, more for a boat that drifts off its plan
     approach_buffer: float = HULL_BUFFER
     # m added to the padding a moving vessel's ellipse is inflated by in the MPC's terms, at
@@ -206,7 +207,7 @@ def _plant_name_and_vessel(plant, vessel):
 
 def plant_settings(vessel=None, base: "MpcConfig | None" = None) -> dict:
     """The MPC's settings for the dynamic plant of ``vessel`` (a VesselModel, a vessel file,
-    None for the default), derived from :func:`autoberth.plant_report.capability`:
+    None for the default), derived from :func:`autoberth.plants.report.capability`:
 
     - ``stop_decel``: per axis the smaller of the base's and ``PLANT_ACCEL_SHARE`` of the boat's
       acceleration (surge deceleration, sway and yaw acceleration from rest);
@@ -219,7 +220,7 @@ def plant_settings(vessel=None, base: "MpcConfig | None" = None) -> dict:
 
     Also returns the ``capability`` it came from and the ``share`` used.
     """
-    from .plant_report import capability
+    from ..plants.report import capability
 
     base = base if base is not None else MpcConfig()
     cap = capability(vessel)
@@ -354,7 +355,7 @@ def plan_route(scenario: Scenario, harbor: Harbor, start_eta, traffic: Sequence[
                avoid: Sequence[int] = (), exclude: Sequence[tuple[str, float]] = (),
                buffer: float = HULL_BUFFER) -> Route:
     """Plan a route from ``start_eta`` (x, y and, when given, the heading) to the berth: the
-    cheapest feasible approach (:mod:`autoberth.approach`) not in ``exclude``, the vessels in
+    cheapest feasible approach (:mod:`autoberth.planning.approach`) not in ``exclude``, the vessels in
     ``avoid`` as obstacles, checked with ``buffer`` where some candidate allows it.
 
     Raises ``planner.PlanningError`` (or ValueError) when there is no path.

@@ -16,11 +16,12 @@ import numpy as np
 from shapely.geometry import Point
 from shapely.geometry import Polygon as ShapelyPolygon
 
-from . import geometry, planner
-from .ocp import BOUNDARY, HALFSPACE, HALFSPACES_PER_OBSTACLE, MOVING, STATIC, ParamLayout
-from .scenario import Harbor, Scenario, Traffic
+from .. import geometry
+from ..planning import planner
+from ..ocp import BOUNDARY, HALFSPACE, HALFSPACES_PER_OBSTACLE, MOVING, STATIC, ParamLayout
+from ..scenario import Harbor, Scenario, Traffic
 from .supervisor import Targets
-from .world import Snapshot
+from ..sim.world import Snapshot
 
 __all__ = ["MpcMap", "ProblemSpec", "StaticSlots", "build_map", "build_parameters", "capped_bounds"]
 
@@ -103,7 +104,7 @@ class MpcMap:
     boundary_rows: np.ndarray  # (n, BOUNDARY.width), every row on
 
 
-from .approach import HULL_BUFFER  # noqa: E402  (m the hull terms keep beyond the margin)
+from ..planning.approach import HULL_BUFFER  # noqa: E402  (m the hull terms keep beyond the margin)
 BERTH_GAP = 0.3  # m the circles stay short of the berth pose's reference points
 
 

@@ -40,8 +40,9 @@ import shapely
 from shapely.geometry import Point
 from shapely.geometry import Polygon as ShapelyPolygon
 
-from . import geometry, planner
-from .scenario import Harbor, Scenario
+from .. import geometry
+from . import planner
+from ..scenario import Harbor, Scenario
 
 __all__ = ["Approach", "ApproachPlan", "KINDS", "berth_requirements", "plan_approach", "route_maps", "turn_room"]
 

@@ -175,7 +175,7 @@ def _capability(v: VesselModel) -> Capability:
 def capability_table(cap: Capability, stop_decel, vessel=None) -> list[str]:
     """Markdown rows: the plant's capability beside the MPC's kinematic bounds (``vessel``, the
     scenario's Vessel, default the 12.5 m boat) and its ``stop_decel`` (``MpcConfig``'s)."""
-    from .scenario import Vessel
+    from ..scenario import Vessel
 
     vb = vessel or Vessel()
     sd = stop_decel

@@ -158,7 +158,7 @@ def heading_to_psi(heading: float, psi_ref: float = 0.0) -> float:
 
 def setpoint_values(setpoint, frame) -> dict[str, dict]:
     """The four setpoint frames' physical values of a :class:`autoberth.plants.Setpoint`, the
-    poses converted to (lat, lon) by ``frame`` (:class:`autoberth.geodesy.LocalFrame`)."""
+    poses converted to (lat, lon) by ``frame`` (:class:`autoberth.bus.geodesy.LocalFrame`)."""
     out = {}
     for i, (eta, nu) in enumerate(((setpoint.eta0, setpoint.nu0), (setpoint.eta1, setpoint.nu1))):
         lat, lon = frame.to_geodetic(eta[0], eta[1])

@@ -11,10 +11,10 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from . import geometry
-from .scenario import Scenario, Traffic
-from .plant_report import metrics_extras
-from .sim import RunResult
+from .. import geometry
+from ..scenario import Scenario, Traffic
+from ..plants.report import metrics_extras
+from ..sim import RunResult
 
 __all__ = [
     "CONTRACT_KEYS",
@@ -106,7 +106,7 @@ def margin_series(run: RunResult) -> np.ndarray:
     obstacle ``safety_margin``, or what the berth pose itself leaves when that is less (its own
     pier), and the same to the boundary (``approach.berth_requirements``). >= 0: the margin
     held. Measured on the harbor in force at each row."""
-    from .approach import berth_requirements
+    from ..planning.approach import berth_requirements
 
     sc = run.scenario
     eta = np.asarray(run.eta, dtype=float).reshape(-1, 3)
@@ -128,7 +128,7 @@ def margin_series(run: RunResult) -> np.ndarray:
 def swept_min_clearance(run: RunResult) -> float | None:
     """The smallest clearance between the rows too: the hull interpolated at ``sim.SUBSTEPS``
     poses per control step (``sim.swept_clearance``), where a short contact cannot hide."""
-    from .sim import SUBSTEPS, swept_clearance
+    from ..sim import SUBSTEPS, swept_clearance
 
     eta = np.asarray(run.eta, dtype=float).reshape(-1, 3)
     if len(eta) == 0:

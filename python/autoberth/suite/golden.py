@@ -34,8 +34,8 @@ def golden_path(scenario_path: Path) -> Path:
 
 def record(scenario_path: Path, solver: str = "panoc") -> dict:
     """Dock the scenario and return its golden record."""
-    from .scenario import load_scenario
-    from .api import simulate
+    from ..scenario import load_scenario
+    from ..api import simulate
 
     r = simulate(load_scenario(scenario_path), solver=solver)
     rows = np.column_stack([r.t, r.eta, r.nu])

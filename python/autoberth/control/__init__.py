@@ -1,0 +1,1 @@
+"""Control: the receding-horizon controller, its problem builder and its supervisor."""

@@ -1,0 +1,1 @@
+"""Planning: the padded map, the visibility path and the pose-aware approach."""
