@@ -65,18 +65,13 @@ def test_an_environment_on_the_kinematic_plant_is_refused():
 
 
 def _imports(path: Path, module: str) -> set[str]:
-    """autoberth modules that ``module`` imports, at any depth of its code (TYPE_CHECKING
-    blocks left out: they never run)."""
+    """autoberth modules that ``module`` imports, at any depth of its code, ``if TYPE_CHECKING:``
+    blocks included: a cycle of type-only imports is still a cycle between the modules (and
+    breaks as soon as one of them is needed at run time)."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
     package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
-    skip = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
-            skip.update(id(n) for n in ast.walk(node))
     out = set()
     for node in ast.walk(tree):
-        if id(node) in skip:
-            continue
         if isinstance(node, ast.ImportFrom) and node.level:
             base = package.split(".")
             base = base[: len(base) - node.level + 1]
@@ -132,6 +127,13 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 def test_the_cycle_finder_finds_a_cycle():
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_type_only_imports_count(tmp_path):
+    path = tmp_path / "mod.py"
+    path.write_text("from typing import TYPE_CHECKING\n"
+                    "if TYPE_CHECKING:\n    from .scenario import Harbor\n    import autoberth.sim\n")
+    assert _imports(path, "autoberth.geometry") == {"autoberth.scenario", "autoberth.sim"}
 
 
 def test_the_package_has_no_import_cycle():

@@ -10,14 +10,11 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 import shapely
 from shapely.geometry import Polygon as ShapelyPolygon
-
-if TYPE_CHECKING:
-    from .scenario import Harbor
 
 __all__ = [
     "hull_radius",
@@ -38,6 +35,7 @@ __all__ = [
     "boundary_clearance",
     "obstacle_clearances",
     "clearance",
+    "HarborShape",
     "convex_decomposition",
     "convex_hull_ccw",
     "boundary_notches",
@@ -578,21 +576,33 @@ def _stick_out(hull, boundary, lower: float) -> float:
     return hi
 
 
-def obstacle_clearances(hull, harbor: Harbor) -> np.ndarray:
+class HarborShape(Protocol):
+    """What the clearance and convex-piece functions read of a harbor: its boundary and its
+    obstacles as vertex lists. ``autoberth.scenario.Harbor`` is one; this module imports nothing
+    from scenario (which imports it)."""
+
+    @property
+    def boundary(self) -> Sequence[tuple[float, float]]: ...
+
+    @property
+    def obstacles(self) -> Sequence[Sequence[tuple[float, float]]]: ...
+
+
+def obstacle_clearances(hull, harbor: HarborShape) -> np.ndarray:
     """Signed distance (see `signed_distance`) from the hull to each obstacle of ``harbor``."""
     return np.array(
         [signed_distance(hull, ShapelyPolygon(o)) for o in harbor.obstacles], dtype=float
     )
 
 
-def clearance(hull, harbor: Harbor, ellipses: Sequence = ()) -> float:
+def clearance(hull, harbor: HarborShape, ellipses: Sequence = ()) -> float:
     """Smallest clearance from the hull rectangle to the harbor and to moving vessels.
 
     Parameters
     ----------
     hull : shapely.Polygon
         The real hull rectangle (`hull_polygon`).
-    harbor : autoberth.scenario.Harbor
+    harbor : HarborShape (e.g. autoberth.scenario.Harbor)
         The unpadded harbor: the hull must stay inside the boundary and off every obstacle.
     ellipses : sequence of shapely.Polygon
         Moving vessels at the same instant (`ellipse_polygon`).
@@ -993,7 +1003,7 @@ class HarborPieces:
         return tuple(p for p, o in zip(self.pieces, self.owner) if o == ("obstacle", i))
 
 
-def convex_pieces(harbor: Harbor) -> HarborPieces:
+def convex_pieces(harbor: HarborShape) -> HarborPieces:
     """The harbor's obstacles and boundary notches as convex pieces (cached per shape).
 
     ``harbor.obstacles`` keep the original shapes: clearance is measured on them, and on the
