@@ -356,17 +356,17 @@ def plan_route(scenario: Scenario, harbor: Harbor, start_eta, traffic: Sequence[
                buffer: float = HULL_BUFFER) -> Route:
     """Plan a route from ``start_eta`` (x, y and, when given, the heading) to the berth: the
     cheapest feasible approach (:mod:`autoberth.planning.approach`) not in ``exclude``, the vessels in
-    ``avoid`` as obstacles, checked with ``buffer`` where some candidate allows it.
+    ``avoid`` as obstacles (the rest of ``harbor``, its speed limit and origin, as it is),
+    checked with ``buffer`` where some candidate allows it.
 
     Raises ``planner.PlanningError`` (or ValueError) when there is no path.
     """
     if avoid:
         names = harbor.obstacle_names or (None,) * len(harbor.obstacles)
-        harbor = Harbor(boundary=harbor.boundary,
-                        obstacles=tuple(harbor.obstacles) + tuple(
-                            tuple(map(tuple, geometry.vessel_box(traffic[i]))) for i in avoid),
-                        safety_margin=harbor.safety_margin,
-                        obstacle_names=tuple(names) + tuple(traffic[i].name or f"vessel {i}" for i in avoid))
+        harbor = replace(harbor,
+                         obstacles=tuple(harbor.obstacles) + tuple(
+                             tuple(map(tuple, geometry.vessel_box(traffic[i]))) for i in avoid),
+                         obstacle_names=tuple(names) + tuple(traffic[i].name or f"vessel {i}" for i in avoid))
     start = np.asarray(start_eta, float).ravel()
     if start.size == 2:
         start = np.array([*start, scenario.start[2]])

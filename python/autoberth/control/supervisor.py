@@ -208,14 +208,29 @@ class Supervisor:
         self._near_since: float | None = None  # since when the boat is within 1 m of the berth
         self._stuck_pending = False
         self._caps = _SpeedCaps(scenario, config)
-        self._free = None  # the planner's free water, for the terminal target's line of sight
+        # the harbor in force (the last snapshot's) and the planner's free water in it, for the
+        # terminal target's line of sight and the lane kept; computed again when the harbor changes
+        self._harbor = scenario.harbor
+        self._free = self._free_water(scenario.harbor)
+        self._set_route(route)
+
+    def _free_water(self, harbor):
+        """The planner's free water in ``harbor`` (prepared), or None: no map (a hand-built
+        harbor the planner rejects), aim along the path."""
         try:
             from ..planning.approach import route_maps
-            self._free = route_maps(scenario.harbor, scenario.vessel)[-1].free
-            shapely.prepare(self._free)
-        except Exception:  # no map (a hand-built harbor the planner rejects): aim along the path
-            self._free = None
-        self._set_route(route)
+            free = route_maps(harbor, self.scenario.vessel)[-1].free
+            shapely.prepare(free)
+            return free
+        except Exception:
+            return None
+
+    def _in_force(self, snap: Snapshot) -> None:
+        """Take the snapshot's harbor (None: the scenario's) as the one in force; the free water
+        follows it when it changed (a harbor event makes a new ``Harbor`` object)."""
+        harbor = snap.harbor if snap.harbor is not None else self.scenario.harbor
+        if harbor is not self._harbor:
+            self._harbor, self._free = harbor, self._free_water(harbor)
 
     # -- state ------------------------------------------------------------------------------
     @property
@@ -254,6 +269,7 @@ class Supervisor:
     # -- targets ----------------------------------------------------------------------------
     def targets(self, snap: Snapshot) -> Targets:
         """Advance along the path, start or end a turn back, and give this step's targets."""
+        self._in_force(snap)
         if self._hold_pose is not None:
             self.time_held += self.dt
         self._point = None
@@ -751,13 +767,13 @@ class Supervisor:
         """The turn (rad) a turn back makes here, or None while there is no room for it.
 
         The real hull's footprint through the turn, the short way round or else the long way,
-        must keep the harbor's clearances (``approach``'s checks, as for the staging turn). A
-        boat that has no room goes on along its path, pointing the wrong way, and tries again
-        every ``TURN_ROOM_EVERY`` s: turning on the spot beside a pier only pins the hull
-        against it until the turn times out."""
+        must keep the clearances of the harbor in force (``approach``'s checks, as for the
+        staging turn). A boat that has no room goes on along its path, pointing the wrong way,
+        and tries again every ``TURN_ROOM_EVERY`` s: turning on the spot beside a pier only pins
+        the hull against it until the turn times out."""
         if self._deferred is not None and t - self._deferred[0] < self.TURN_ROOM_EVERY - 1e-9:
             return None
-        turn, why = turn_room(self.scenario, eta, float(eta[2] + off))
+        turn, why = turn_room(self.scenario, eta, float(eta[2] + off), harbor=self._harbor)
         if why is None:
             return turn
         if self._deferred is None:
@@ -771,6 +787,7 @@ class Supervisor:
         """Whether to plan again now: the map changed, a stopped vessel blocks the path ahead,
         the boat drifted off it, or a vessel planned around has left; while holding, a retry
         every ``hold_retry`` s. Rate-limited to one per ``replan_min_interval`` s."""
+        self._in_force(snap)
         cfg, t, traffic = self.config, snap.t, snap.traffic
         stopped = tuple(self._stopped(traffic))
         if map_changed:

@@ -305,11 +305,12 @@ def _turn_at(check: _Checker, staging: np.ndarray, psi_from: float) -> tuple[flo
     return turn, why
 
 
-def turn_room(scenario: Scenario, eta, psi_to: float, buffer: float = HULL_BUFFER) -> tuple[float, str | None]:
+def turn_room(scenario: Scenario, eta, psi_to: float, buffer: float = HULL_BUFFER,
+              harbor: Harbor | None = None) -> tuple[float, str | None]:
     """The turn on the spot at pose ``eta`` to heading ``psi_to`` (the short way round, or the
     long way when only that has room) and None, or what the real hull comes too close to
-    either way: the check of the staging turn, on the scenario's harbor."""
-    check = _checker(scenario, scenario.harbor, buffer)
+    either way: the check of the staging turn, on ``harbor`` (None: the scenario's)."""
+    check = _checker(scenario, harbor if harbor is not None else scenario.harbor, buffer)
     return _turn_at(check, np.array([eta[0], eta[1], psi_to], float), float(eta[2]))
 
 

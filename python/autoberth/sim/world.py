@@ -85,11 +85,11 @@ class World:
         return f"{label} {'stops' if speed < 1e-9 else 'changes course'} (speed {speed:.2f} m/s)"
 
     def _bump(self) -> None:
+        """The harbor in force with the obstacles now; everything else about it (boundary,
+        margin, speed limit, origin) stays as it was."""
         self.version += 1
-        h = self.scenario.harbor
-        self._harbor = Harbor(boundary=h.boundary, obstacles=tuple(p for _, p in self._obstacles),
-                              safety_margin=h.safety_margin,
-                              obstacle_names=tuple(n for n, _ in self._obstacles))
+        self._harbor = replace(self._harbor, obstacles=tuple(p for _, p in self._obstacles),
+                               obstacle_names=tuple(n for n, _ in self._obstacles))
 
     @property
     def harbor(self) -> Harbor:
