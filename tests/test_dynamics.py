@@ -10,7 +10,7 @@ import pytest
 
 import autoberth
 from autoberth import cli
-from autoberth.plants.dynamics import Allocation, Boat
+from autoberth.plants.dynamics import Allocation, Boat, Hull
 from autoberth.control.mpc import (DEFAULT_WEIGHTS, PLANT_ACCEL_SHARE, PLANT_APPROACH_BUFFER, PLANT_TRAFFIC_BUFFER,
                            PLANT_TRAFFIC_LAG, MpcConfig)
 import autoberth.api
@@ -60,6 +60,29 @@ def test_zero_thrust_in_a_current_drifts_at_the_current_speed():
     world = (u * math.cos(psi) - v * math.sin(psi), u * math.sin(psi) + v * math.cos(psi))
     assert world == pytest.approx((0.3, -0.2), abs=2e-3)
     assert all(d.gear == 0 for d in boat.drives)
+
+
+def test_a_turn_on_the_spot_in_a_current_stays_with_its_water_parcel():
+    # at rest in the water (nu = nu_c) and turning at r: no force acts across the current, so the
+    # hull turns on the spot of its water parcel, which drifts with the current
+    hull, r, current = Hull(VESSEL), 0.1, (0.3, 0.0)
+    psi0 = math.radians(30.0)
+    uc, vc = (math.cos(psi0) * current[0] + math.sin(psi0) * current[1],
+              -math.sin(psi0) * current[0] + math.cos(psi0) * current[1])
+    s = (5.0, -3.0, psi0, uc, vc, r)
+    tau = (0.0, 0.0, hull.damping(0.0, 0.0, r)[2])  # the yaw moment that holds r; nothing else
+    # the force balance: u_r, v_r stay zero (u_dot, v_dot only turn nu_c with the boat)
+    d = hull.derivative(s, tau, current)
+    assert d[3] - r * vc == pytest.approx(0.0, abs=1e-12)
+    assert d[4] + r * uc == pytest.approx(0.0, abs=1e-12)
+    assert d[5] == pytest.approx(0.0, abs=1e-12)
+    h, seconds = 0.02, 30.0
+    for _ in range(int(round(seconds / h))):
+        s = hull.rk4(s, tau, current, h)
+    parcel = (5.0 + current[0] * seconds, -3.0 + current[1] * seconds)
+    assert math.hypot(s[0] - parcel[0], s[1] - parcel[1]) <= 0.01
+    assert s[5] == pytest.approx(r, abs=1e-9)
+    assert s[2] == pytest.approx(psi0 + r * seconds, abs=1e-6)
 
 
 def test_a_10_mps_beam_wind_gives_1_65_kn_and_the_expected_drift():

@@ -1,13 +1,17 @@
 """The boat in the water: Fossen's 3-DOF model, its drives, their allocation, wind and current.
 
-    M nu_r_dot + C_RB(nu) nu + C_A(nu_r) nu_r + D(nu_r) nu_r = tau + tau_wind,  nu_r = nu - nu_c
+    M nu_r_dot + C_RB(nu_r) nu_r + C_A(nu_r) nu_r + D(nu_r) nu_r = tau + tau_wind,  nu_r = nu - nu_c
 
 nu = (u, v, r) is the body velocity over ground (x forward, y to port, r counter-clockwise, as
 the MPC's kinematics), eta = (x, y, psi) the pose in the map frame. The current is constant in
-the map frame, so in the body frame nu_c = R(psi)^T (V_x, V_y, 0) and nu_c_dot = (r v_c, -r u_c, 0).
-M = M_RB + M_A (diagonal: the centre of gravity is the body origin), C_RB(nu) nu =
-(-m v r, m u r, 0), C_A(nu_r) nu_r = (Y_vdot v_r r, -X_udot u_r r, (X_udot - Y_vdot) u_r v_r),
-D(nu_r) nu_r = (X_u u_r + X_uu |u_r| u_r, Y_v v_r + Y_vv |v_r| v_r, N_r r + N_rrr r^3).
+the map frame, so in the body frame nu_c = R(psi)^T (V_x, V_y, 0) and nu_c_dot = (r v_c, -r u_c, 0):
+nu_dot = nu_r_dot + nu_c_dot. Every term is in the relative velocity: for such a current
+M_RB nu_dot + C_RB(nu) nu = M_RB nu_r_dot + C_RB(nu_r) nu_r (Fossen 2021, ch. 10); C_RB on the
+velocity over ground beside M nu_r_dot would add a false force m r V_c across the current
+whenever the boat turns. M = M_RB + M_A (diagonal: the centre of gravity is the body origin),
+C_RB(nu_r) nu_r = (-m v_r r, m u_r r, 0), C_A(nu_r) nu_r = (Y_vdot v_r r, -X_udot u_r r,
+(X_udot - Y_vdot) u_r v_r), D(nu_r) nu_r = (X_u u_r + X_uu |u_r| u_r, Y_v v_r + Y_vv |v_r| v_r,
+N_r r + N_rrr r^3).
 
 - :class:`Hull`: the equations above, RK4 over any step length.
 - :class:`Drive`, :class:`Thruster`: one steerable drive (gear, shift delay through neutral, least
@@ -47,21 +51,21 @@ class Hull:
         xu, yv, nr, xuu, yvv, nrrr = self.d
         return xu * u + xuu * abs(u) * u, yv * v + yvv * abs(v) * v, nr * r + nrrr * r * r * r
 
-    def coriolis(self, u: float, v: float, r: float, ur: float, vr: float) -> tuple[float, float, float]:
-        """C_RB(nu) nu + C_A(nu_r) nu_r."""
-        m = self.m
-        return (-m * v * r + self.yvd * vr * r, m * u * r - self.xud * ur * r,
-                (self.xud - self.yvd) * ur * vr)
+    def coriolis(self, u: float, v: float, r: float) -> tuple[float, float, float]:
+        """C_RB(nu_r) nu_r + C_A(nu_r) nu_r (N, N, N m) at the relative velocity (u, v, r)."""
+        m, xud, yvd = self.m, self.xud, self.yvd
+        return (-(m - yvd) * v * r, (m - xud) * u * r, (xud - yvd) * u * v)
 
     def derivative(self, s, tau, current):
         """d/dt of the state s = (x, y, psi, u, v, r) under the force tau = (X, Y, N) (body frame)
-        and the world-frame current (V_x, V_y)."""
+        and the world-frame current (V_x, V_y): M nu_r_dot from the forces at nu_r, plus
+        nu_c_dot = (r v_c, -r u_c, 0) (nu_c turns with the boat) for nu_dot."""
         _, _, psi, u, v, r = s
         c, sn = math.cos(psi), math.sin(psi)
         uc, vc = c * current[0] + sn * current[1], -sn * current[0] + c * current[1]
         ur, vr = u - uc, v - vc
         du, dv, dr = self.damping(ur, vr, r)
-        cu, cv, cr = self.coriolis(u, v, r, ur, vr)
+        cu, cv, cr = self.coriolis(ur, vr, r)
         return (c * u - sn * v, sn * u + c * v, r,
                 (tau[0] - cu - du) / self.m11 + r * vc,
                 (tau[1] - cv - dv) / self.m22 - r * uc,

@@ -139,7 +139,7 @@ def _yaw_at_cruise(vessel: VesselModel) -> float:
     lo, hi = 0.0, 2.0
     for _ in range(30):
         r = 0.5 * (lo + hi)
-        c = hull.coriolis(CRUISE, 0.0, r, CRUISE, 0.0)
+        c = hull.coriolis(CRUISE, 0.0, r)
         d = hull.damping(CRUISE, 0.0, r)
         tau = (c[0] + d[0], c[1] + d[1], c[2] + d[2])
         got = alloc.achieved(alloc.solve(tau))

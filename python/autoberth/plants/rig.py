@@ -134,7 +134,7 @@ class Rig:
         err = tuple(d - x for d, x in zip(nu_d, nu))
         ur, vr, rr = nu_ref
         damp = self.hull.damping(ur, vr, rr)
-        cor = self.hull.coriolis(ur, vr, rr, ur, vr)
+        cor = self.hull.coriolis(ur, vr, rr)
         acc = tuple(max(-m, min(m, (b - a) / self.period)) for a, b, m in zip(self.nu0, self.nu1, self.acc_max))
         tau = []
         for i in range(3):
