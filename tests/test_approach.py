@@ -11,11 +11,11 @@ from shapely.geometry import Polygon as ShapelyPolygon
 
 import autoberth
 from autoberth import geometry
-from autoberth.planning.approach import berth_requirements, plan_approach, route_maps
 from autoberth.control.mpc import MpcConfig, plan_route
+from autoberth.control.supervisor import Mode, Supervisor
+from autoberth.planning.approach import berth_requirements, plan_approach, route_maps
 from autoberth.scenario import parse_scenario
 from autoberth.sim import swept_clearance
-from autoberth.control.supervisor import Mode, Supervisor
 from autoberth.sim.world import Snapshot
 
 SCENARIOS = __import__("pathlib").Path(__file__).resolve().parents[1] / "scenarios"

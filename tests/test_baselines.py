@@ -109,7 +109,7 @@ def test_cost_is_the_common_judge(name, cold, form, p):
 def test_baselines_reach_the_same_cost(cold):
     costs = {name: out.cost for name, out in cold.items()}
     ref = costs["ipopt-ms"]
-    for name, c in costs.items():
+    for c in costs.values():
         assert abs(c - ref) <= 1e-4 * abs(ref), costs
 
 

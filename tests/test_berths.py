@@ -5,16 +5,16 @@ import csv
 import math
 import subprocess
 import sys
-from pathlib import Path
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import autoberth
-from autoberth.suite import berths
 from autoberth import geometry
 from autoberth.scenario import Goal, Harbor, Scenario, Vessel
+from autoberth.suite import berths
 
 L, B = 12.5, 3.9
 OFF = 1.0 + B / 2  # hull centre to face: 1 m off it, plus half the beam

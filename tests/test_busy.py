@@ -2,7 +2,7 @@
 contact, the traffic must really come close, and nothing else may differ from the benchmark
 scenario it copies, so that the pair measures what traffic costs the solver."""
 from dataclasses import replace
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1] / "scenarios"
 NAMES = ["krossholmen", "narrow-passage", "sharp-turn", "reverse-berth", "small"]
 
 
-@lru_cache(maxsize=None)
+@cache
 def result(name):
     sc = load_scenario(ROOT / "busy" / f"{name}.toml")
     run = simulate(sc)

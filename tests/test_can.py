@@ -7,11 +7,18 @@ import pytest
 
 import autoberth
 from autoberth import cli
-from autoberth.bus.codec import (SETPOINT_MESSAGES, SETPOINT_SIGNALS, STATE_MESSAGES, Codec, eq334,
-                                 heading_to_psi, psi_to_heading)
+from autoberth.bus.codec import (
+    SETPOINT_MESSAGES,
+    SETPOINT_SIGNALS,
+    STATE_MESSAGES,
+    Codec,
+    eq334,
+    heading_to_psi,
+    psi_to_heading,
+)
+from autoberth.bus.geodesy import KROSSHOLMEN, LocalFrame, equirectangular_error, frame_for
 from autoberth.bus.plant import CanPlant
 from autoberth.bus.rig import BusFaults, garbage_frame, ramp_to_zero
-from autoberth.bus.geodesy import KROSSHOLMEN, LocalFrame, equirectangular_error, frame_for
 from autoberth.control.mpc import MpcConfig
 
 SMALL = "scenarios/small.toml"

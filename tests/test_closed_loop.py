@@ -5,16 +5,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import autoberth
 from autoberth.api import simulate
-from autoberth.outputs.metrics import compute_metrics
 from autoberth.control.mpc import Controller, MpcConfig
+from autoberth.control.supervisor import Mode, Route, Supervisor
+from autoberth.outputs.metrics import compute_metrics
 from autoberth.plants import KinematicPlant
 from autoberth.scenario import load_scenario
+from autoberth.sim.world import Snapshot
 from autoberth.solvers import make_solver
 from autoberth.solvers.base import SolveOutcome
-from autoberth.control.supervisor import Mode, Route, Supervisor
-from autoberth.sim.world import Snapshot
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -257,10 +256,11 @@ def test_a_lagging_boat_moves_over_for_an_overtaking_vessel_and_back_once_it_is_
     away from it until the line clears its zone (``Targets.lane_offset``), within the free
     water; not a slower vessel, one far astern, one whose zone clears the line already, one
     past the bow, nor on the kinematic plant."""
-    from autoberth.planning import planner
-    from autoberth.control.problem import ProblemSpec, build_map, build_parameters
-    from autoberth.scenario import Traffic
     from shapely.geometry import LineString
+
+    from autoberth.control.problem import ProblemSpec, build_map, build_parameters
+    from autoberth.planning import planner
+    from autoberth.scenario import Traffic
 
     config = MpcConfig(give_way=True, traffic_buffer=2.0, traffic_lag=1.5)
     path = planner.plan_path(planner.padded_map(small.harbor, small.vessel), small.start[:2],
@@ -321,8 +321,8 @@ def test_a_lagging_boat_moves_out_of_the_band_a_head_on_vessel_sweeps(small):
     move (starboard on a tie), and back once it is past the stern; not for a vessel crossing,
     one far ahead, one whose band clears the line, one met beyond a bend of the path, nor on
     the kinematic plant."""
-    from autoberth.planning import planner
     from autoberth.control.problem import ProblemSpec
+    from autoberth.planning import planner
     from autoberth.scenario import Traffic
 
     config = MpcConfig(give_way=True, traffic_buffer=2.0, traffic_lag=1.5)

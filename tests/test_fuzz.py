@@ -34,18 +34,17 @@ from hypothesis.extra import numpy as hnp
 
 from autoberth import _solver as ext
 from autoberth import geometry
-from autoberth.planning import planner
 from autoberth.api import simulate
-from autoberth.outputs.metrics import compute_metrics
 from autoberth.control.mpc import Controller
 from autoberth.outputs import write_outputs
+from autoberth.outputs.metrics import compute_metrics
+from autoberth.planning import planner
 from autoberth.planning.planner import PlanningError
-from autoberth.scenario import (FieldError, Harbor, Scenario, ScenarioError, Vessel, load_scenario,
-                                parse_scenario)
+from autoberth.scenario import FieldError, Harbor, Scenario, ScenarioError, Vessel, load_scenario, parse_scenario
+from autoberth.sim.world import Snapshot
 from autoberth.solvers import make_solver
 from autoberth.solvers.base import SolveOutcome
 from autoberth.solvers.panoc import compiled_solver
-from autoberth.sim.world import Snapshot
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"

@@ -14,8 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from autoberth import ocp
-from autoberth.ocp import (BOUNDARY_ROW, MOVING_SLOT, NU, NX, STATIC_SLOT, WEIGHT_NAMES, Formulation,
-                           ParamLayout, Sizes)
+from autoberth.ocp import BOUNDARY_ROW, MOVING_SLOT, NU, NX, STATIC_SLOT, WEIGHT_NAMES, Formulation, ParamLayout, Sizes
 
 # CasADi's first calls are slow; a deadline would only make these tests flaky.
 ocp_settings = settings(deadline=None, max_examples=60)

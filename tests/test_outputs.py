@@ -12,8 +12,8 @@ from matplotlib.figure import Figure
 from PIL import Image
 
 from autoberth import geometry
-from autoberth.outputs.metrics import CONTRACT_KEYS, compute_metrics, trajectory_rows
 from autoberth.outputs import write_outputs
+from autoberth.outputs.metrics import CONTRACT_KEYS, compute_metrics, trajectory_rows
 from autoberth.outputs.plot import animate_run, plot_map, plot_run
 from autoberth.scenario import Goal, Harbor, Scenario, Traffic, Vessel
 from autoberth.sim import RunResult

@@ -210,7 +210,8 @@ P = "[[40, 30], [48, 30], [48, 59], [40, 59]]"
     [
         # unknown keys, at every level
         ('name = "t"', 'name = "t"\nnmae = "u"', "nmae: unknown key 'nmae' (did you mean 'name'?)"),
-        ("[goal]", "[goal]\ntolerance = 1.0", "goal.tolerance: unknown key 'tolerance' (did you mean 'heading_tolerance'?)"),
+        ("[goal]", "[goal]\ntolerance = 1.0",
+         "goal.tolerance: unknown key 'tolerance' (did you mean 'heading_tolerance'?)"),
         ("[start]", "[start]\nheading = 1.0", "start.heading: unknown key 'heading' (expected one of: pose)"),
         (P, f'{{ name = "p", vertices = {P}, colour = "red" }}',
          "harbor.obstacles[0].colour: unknown key 'colour' (expected one of: name, vertices)"),

@@ -4,7 +4,6 @@ import csv
 import html
 import json
 import math
-import os
 import re
 import shutil
 import socket
@@ -19,8 +18,8 @@ import numpy as np
 import pytest
 
 from autoberth import geometry, load_scenario, suite
-from autoberth.suite.report import REPORT_COLUMNS
 from autoberth.solvers.base import SolveOutcome
+from autoberth.suite.report import REPORT_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "scenarios" / "small.toml"
@@ -427,24 +426,14 @@ def test_bad_suite_input_is_one_line_and_exit_2(tmp_path, args, expect):
 
 @pytest.fixture(scope="session")
 def chromium():
-    """Debian's chromium: installed with apt-get when it is not on PATH (apt-get update only if
-    the install fails). Never skipped: a machine that cannot install it fails here, saying why."""
+    """Debian's chromium on PATH. The tests install nothing (./build.sh does, when it can): a
+    machine without it fails here, saying how to install it. Never skipped."""
     exe = shutil.which("chromium")
-    if exe:
-        return exe
-    if shutil.which("apt-get") is None:
-        pytest.fail("chromium is not on PATH and there is no apt-get to install it with")
-    env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
-    install = ["apt-get", "install", "-y", "chromium"]
-    r = subprocess.run(install, capture_output=True, text=True, env=env, timeout=1800)
-    if r.returncode != 0:
-        subprocess.run(["apt-get", "update"], capture_output=True, text=True, env=env, timeout=1800)
-        r = subprocess.run(install, capture_output=True, text=True, env=env, timeout=1800)
-    exe = shutil.which("chromium")
-    if r.returncode != 0 or exe is None:
-        tail = " ".join((r.stderr or r.stdout).split()[-40:])
-        pytest.fail(f"chromium is not on PATH and `apt-get install -y chromium` failed "
-                    f"(exit {r.returncode}): {tail}")
+    if exe is None:
+        pytest.fail("chromium is not on PATH (the HTML report is rendered in headless Chromium): "
+                    "install Debian's chromium, as root `apt-get install chromium` "
+                    "(`apt-get update` first if it is not found), or run ./build.sh as root, "
+                    "which installs it")
     return exe
 
 

@@ -1,14 +1,14 @@
 """Traffic, timed events, re-planning and holding: each shipped traffic scenario adapts as intended."""
 from dataclasses import replace
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from autoberth.api import simulate
-from autoberth.outputs.metrics import compute_metrics
 from autoberth.control.mpc import MpcConfig
+from autoberth.outputs.metrics import compute_metrics
 from autoberth.scenario import ScenarioError, load_scenario, parse_scenario
 from autoberth.sim.world import World
 
@@ -17,18 +17,18 @@ NAMES = ["crossing-ferry", "overtaking", "leaving-berth", "stops-in-channel", "o
          "boxed-in", "outnumbered"]
 
 
-@lru_cache(maxsize=None)
+@cache
 def scenario(name):
     return load_scenario(TRAFFIC / f"{name}.toml")
 
 
-@lru_cache(maxsize=None)
+@cache
 def result(name):
     run = simulate(scenario(name))
     return run, compute_metrics(run)
 
 
-@lru_cache(maxsize=None)
+@cache
 def without_traffic(name):
     sc = replace(scenario(name), traffic=(), events=())
     run = simulate(sc)

@@ -20,9 +20,9 @@ import shutil
 import subprocess
 import sys
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import pytest
@@ -30,8 +30,8 @@ from shapely.geometry import Polygon as ShapelyPolygon
 
 from autoberth import _solver as ext
 from autoberth import geometry, ocp
-from autoberth.planning import planner
 from autoberth.ocp import Formulation, ParamLayout, Sizes
+from autoberth.planning import planner
 from autoberth.planning.planner import PathTracker, PlanningError
 from autoberth.scenario import FieldError, Harbor, ScenarioError, Vessel, load_scenario, parse_scenario
 from autoberth.sim.world import Snapshot
@@ -467,7 +467,8 @@ CASES: list[Case] = [
          "panoc: nu_max must exceed nu_min in every component (PANOC works on z = (nu - nu_min) / "
          "(nu_max - nu_min)), got nu_min [0.0, 0.0, 0.0], nu_max [0.0, 0.0, 0.0]"),
     Case("solver", "PanocSolver.solve: warm start with NaN",
-         lambda: panoc().solve(P0, np.full_like(WARM, NAN)), ValueError, "panoc: warm start is not finite: step 0 is [nan, nan, nan]"),
+         lambda: panoc().solve(P0, np.full_like(WARM, NAN)), ValueError,
+         "panoc: warm start is not finite: step 0 is [nan, nan, nan]"),
     Case("solver", "PanocSolver.solve: warm start (3, 40) (transposed)",
          lambda: panoc().solve(P0, WARM.T), ValueError,
          "panoc: warm start needs shape (40, 3) or (120,), got (3, 40)"),

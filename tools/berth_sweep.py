@@ -28,11 +28,11 @@ from pathlib import Path
 import numpy as np
 
 import autoberth
-from autoberth.planning import approach
-from autoberth.suite import berths
 from autoberth import geometry
-from autoberth.planning.approach import berth_requirements
 from autoberth.outputs.metrics import margin_series
+from autoberth.planning import approach
+from autoberth.planning.approach import berth_requirements
+from autoberth.suite import berths
 
 COLUMNS = ("name", "berth", "start_x", "start_y", "start_psi_deg", "goal_x", "goal_y",
            "goal_psi_deg", "docked", "collision", "reason", "time_s", "final_position_error_m",
@@ -138,7 +138,7 @@ def run_sweep(scenario, starts: int, seed: int, offset: float, out_csv: Path | N
                 "replans": m["replans"], "modes": _modes(m), "last_mode": _last_mode(m),
                 "approach": _approach(sc), "wall_s": round(wall, 2), "why": _why(run, m, clean),
             }
-            if writer:
+            if writer and fh:
                 writer.writerow(row)
                 fh.flush()
             status = ("DOCKED" if clean else "CONTACT" if m["collision"]

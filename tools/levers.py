@@ -101,14 +101,15 @@ def record(paths, out: Path, fresh: bool) -> tuple[np.ndarray, np.ndarray, np.nd
         if str(d["key"]) == key:
             print(f"problems: {len(d['p'])} from {cache}", file=sys.stderr)
             return d["p"], d["w"], d["ref"]
-    P, W = [], []
+    params: list[np.ndarray] = []
+    warms: list[np.ndarray] = []
     for path in paths:
         def on_step(k, eta, res):
-            P.append(np.array(res.params, float))
-            W.append(np.array(res.warm, float))
+            params.append(np.array(res.params, float))
+            warms.append(np.array(res.warm, float))
         run = autoberth.simulate(path, on_step=on_step)
-        print(f"recorded {path}: {run.reason}, {len(P)} problems so far", file=sys.stderr, flush=True)
-    P, W = np.array(P), np.array(W)
+        print(f"recorded {path}: {run.reason}, {len(params)} problems so far", file=sys.stderr, flush=True)
+    P, W = np.array(params), np.array(warms)
     ref = _reference(P, W)
     out.mkdir(parents=True, exist_ok=True)
     np.savez(cache, p=P, w=W, ref=ref, key=key)

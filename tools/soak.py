@@ -40,10 +40,12 @@ import json
 import math
 import re
 import time
-from collections import Counter
+from collections import Counter, defaultdict
 from pathlib import Path
 
 import autoberth  # noqa: F401  (first: it sets OPENBLAS_NUM_THREADS before numpy loads)
+
+# isort: split
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -69,7 +71,13 @@ RSS_SLACK_KB = 8 * 1024
 def memory_kb() -> dict[str, int]:
     """VmRSS (current) and VmHWM (peak since start or the last reset) of this process, in kB."""
     text = Path("/proc/self/status").read_text()
-    return {k: int(re.search(rf"^{k}:\s+(\d+)", text, re.M).group(1)) for k in ("VmRSS", "VmHWM")}
+    out = {}
+    for k in ("VmRSS", "VmHWM"):
+        m = re.search(rf"^{k}:\s+(\d+)", text, re.M)
+        if m is None:
+            raise RuntimeError(f"/proc/self/status has no {k}")
+        out[k] = int(m.group(1))
+    return out
 
 
 def reset_peak() -> bool:
@@ -160,15 +168,15 @@ class FuzzStats:
     """Counts of one fuzz run; ``crashes`` lists (kind, what happened) of every broken call."""
 
     def __init__(self) -> None:
-        self.calls = Counter()
-        self.outcomes = Counter()
+        self.calls: Counter[str] = Counter()
+        self.outcomes: Counter[str] = Counter()
         self.crashes: list[tuple[str, str]] = []
         self.max_wall_ms = 0.0
         self.max_internal_ms = 0.0
         self.over_cap = 0  # solves longer than CAP_MS + CAP_SLACK_MS
         self.solve_calls = 0
         self.slowest = ""  # the longest solve: kind, backend, status, iterations
-        self.max_internal_by = Counter()  # (backend) -> max internal ms, as a float Counter
+        self.max_internal_by: defaultdict[str, float] = defaultdict(float)  # backend -> max internal ms
         self.max_cpu_ms = 0.0  # thread CPU time of the longest-computing solve
         self.descheduled = 0  # wall past cap + slack while the CPU time was within it
         self.walls: list[float] = []
@@ -410,7 +418,7 @@ def soak(solves: int, dockings: int, rounds: int = 100, window: int = 10, log=pr
 
         rec: list = []
         run = simulate(load(name), solver=solver,
-                      on_step=lambda k, eta, res: rec.append((res.params.copy(), res.warm.copy())))
+                      on_step=lambda k, eta, res, rec=rec: rec.append((res.params.copy(), res.warm.copy())))
         warm_docked[name] = bool(run.docked)
         problems.extend(rec)
     for i in range(1000):
@@ -422,10 +430,10 @@ def soak(solves: int, dockings: int, rounds: int = 100, window: int = 10, log=pr
     log(f"warm-up: {len(SHIPPED)} dockings, 1000 solves in {time.perf_counter() - t0:.0f} s; "
         f"RSS {warm['VmRSS'] / 1024:.1f} MB, peak {warm['VmHWM'] / 1024:.1f} MB")
 
-    statuses = Counter()
+    statuses: Counter[str] = Counter()
     slowest: list[tuple[float, int, str, int]] = []  # (ms, problem index, status, iterations)
     bad_solves = 0
-    docked = Counter()
+    docked: Counter[str] = Counter()
     not_docked: list[str] = []
     windows = []
     k_solve = k_dock = 0

@@ -24,9 +24,9 @@ import sys
 import time
 
 import autoberth
-from autoberth.outputs.metrics import compute_metrics
 from autoberth.bus.rig import BusFaults
 from autoberth.control.mpc import MpcConfig
+from autoberth.outputs.metrics import compute_metrics
 from autoberth.scenario import Environment
 
 DIRECTIONS = (("N", 0.0), ("E", 90.0), ("S", 180.0), ("W", 270.0))

@@ -21,11 +21,11 @@ from importlib.metadata import version as _version  # noqa: E402
 
 from .api import Run, dock, plan, simulate  # noqa: E402
 from .control.mpc import Controller, MpcConfig  # noqa: E402
+from .control.supervisor import Mode  # noqa: E402
 from .planning.planner import PlanningError  # noqa: E402
 from .plants import PLANTS, DynamicPlant, KinematicPlant, Plant  # noqa: E402
 from .scenario import Scenario, ScenarioError, load_scenario, parse_scenario  # noqa: E402
 from .solvers import SOLVER_NAMES, PanocSettings, Status, make_solver  # noqa: E402
-from .control.supervisor import Mode  # noqa: E402
 
 try:
     __version__ = _version("autoberth")

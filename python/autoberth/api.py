@@ -7,21 +7,21 @@ True
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from . import sim
-from .control.mpc import Controller, MpcConfig
 from .bus.plant import CanPlant
 from .bus.rig import BusFaults
+from .control.mpc import Controller, MpcConfig
 from .plants import Plant, check_environment, make_plant
 from .scenario import Scenario, load_scenario
-from .solvers import Solver, make_solver
 from .sim.world import World
+from .solvers import Solver, make_solver
 
 __all__ = ["Run", "dock", "plan", "simulate"]
 
@@ -92,7 +92,7 @@ def dock(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
          plant: str | Plant = "kinematic", config: MpcConfig | None = None,
          realtime: bool = False, record_predictions: bool = False,
          progress: Callable[[float, float], None] | None = None, vessel=None,
-         bus: BusFaults | None = None, geodesy: str = "wgs84") -> "Run":
+         bus: BusFaults | None = None, geodesy: str = "wgs84") -> Run:
     """Dock a scenario in closed loop.
 
     Parameters

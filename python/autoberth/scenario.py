@@ -144,7 +144,7 @@ class Harbor:
         object.__setattr__(self, "obstacles", obstacles)
 
     @property
-    def pieces(self) -> "geometry.HarborPieces":
+    def pieces(self) -> geometry.HarborPieces:
         """The obstacles and the boundary's notches as convex pieces of 3 or 4 vertices, and
         the boundary's convex hull (``geometry.convex_pieces``, cached per shape)."""
         return geometry.convex_pieces(self)
@@ -554,7 +554,7 @@ def _parse_traffic(c: _Checker, d, key: str) -> Traffic:
     )
 
 
-def _parse_events(c: "_Checker", items: list, harbor: Harbor, traffic: tuple) -> tuple[Event, ...]:
+def _parse_events(c: _Checker, items: list, harbor: Harbor, traffic: tuple) -> tuple[Event, ...]:
     """[[events]]: exactly one of add_obstacle, remove_obstacle or vessel per entry."""
     names = {n for n in harbor.obstacle_names if n}
     vessel_names = {t.name: i for i, t in enumerate(traffic) if t.name}

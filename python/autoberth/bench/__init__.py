@@ -33,9 +33,9 @@ from pathlib import Path
 import numpy as np
 
 from ..api import simulate
-from ..outputs.metrics import compute_metrics
 from ..control.mpc import MpcConfig
 from ..ocp import Formulation, Sizes
+from ..outputs.metrics import compute_metrics
 from ..solvers import Status, make_solver
 
 DRIVER = "panoc"
@@ -100,7 +100,7 @@ def provenance() -> dict:
         "rustflags": ext.RUSTFLAGS,
         "sizes": dict(ext.SIZES),
         "panoc_settings": PanocSettings().kwargs(),
-        "casadi": casadi.__version__,
+        "casadi": casadi.__version__,  # type: ignore[attr-defined]  # not in casadi's stubs
         "numpy": np.__version__,
         "optimization_engine": ext.ENGINE_VERSION,
         "python": platform.python_version(),
@@ -205,7 +205,10 @@ def summarize(records: list[dict], names: list[str]) -> dict:
                 if abs(s["cost"]) >= ABS_SLACK:
                     within_big.append(gap <= tol)
         st, it, ist = _stats(times), _stats(iters), _stats(internal)
-        mean = (lambda x: float(np.mean(x)) if x else None)
+
+        def mean(x):
+            return float(np.mean(x)) if x else None
+
         summary[name] = {
             "steps": len(times),
             "median_ms": st["median"], "p95_ms": st["p95"], "p99_ms": st["p99"], "max_ms": st["max"],
@@ -399,7 +402,7 @@ def run_bench(scenarios, solver_names, horizons=(40,), out: Path = Path("bench-o
             solvers = {n: _solver(n, sizes) for n in names}
             steps = int(np.ceil(sc.goal.time_limit / sizes.dt))
             task = bar.add_task(f"paired {sc.name}", total=steps * len(names))
-            recs, metrics = paired_run(sc, solvers, form, progress=lambda: bar.advance(task))
+            recs, metrics = paired_run(sc, solvers, form, progress=lambda task=task: bar.advance(task))
             bar.update(task, completed=steps)
             # NLP construction time per size (each scenario builds its own, on first use during
             # the run: read after it)
@@ -414,8 +417,11 @@ def run_bench(scenarios, solver_names, horizons=(40,), out: Path = Path("bench-o
             if closed_loop:  # the best-configured baselines only
                 for n in [n for n in names[1:] if not n.endswith("-full") and not n.startswith("panoc-rt")]:
                     task = bar.add_task(f"closed loop {sc.name} / {n}", total=sc.goal.time_limit)
-                    run = simulate(sc, solver=n, config=MpcConfig(sizes=sizes),
-                                  progress=lambda t, total, task=task: bar.update(task, completed=t))
+
+                    def show(t: float, total: float, task=task) -> None:
+                        bar.update(task, completed=t)
+
+                    run = simulate(sc, solver=n, config=MpcConfig(sizes=sizes), progress=show)
                     closed[(sc.name, n)] = compute_metrics(run)
                     bar.update(task, completed=sc.goal.time_limit)
     summary = summarize(records, names)

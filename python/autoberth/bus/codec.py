@@ -141,7 +141,7 @@ class Codec:
             return None
         try:
             return msg.name, msg.decode(bytes(frame.data), decode_choices=False)
-        except Exception:  # a malformed payload is garbage, whatever cantools calls it
+        except Exception:  # noqa: BLE001 - a malformed payload is garbage, whatever cantools calls it
             return None
 
 

@@ -25,10 +25,10 @@ import threading
 
 import numpy as np
 
-from .codec import SETPOINT_MESSAGES, STATE_MESSAGES, Codec, heading_to_psi, setpoint_values
-from .rig import BusFaults, Link, Rig, garbage_frame, ramp_to_zero
-from .geodesy import LocalFrame, frame_for
 from ..plants import PLANTS, KinematicPlant, Measurement, Setpoint, make_plant
+from .codec import SETPOINT_MESSAGES, STATE_MESSAGES, Codec, heading_to_psi, setpoint_values
+from .geodesy import LocalFrame, frame_for
+from .rig import BusFaults, Link, Rig, garbage_frame, ramp_to_zero
 
 __all__ = ["BusOpenError", "CanPlant", "UNDERLYING", "open_bus", "run_rig"]
 
@@ -116,7 +116,7 @@ class CanPlant:
         self.watchdog_us = int(watchdog_periods) * self.dt_us
         self.wall_timeout = float(wall_timeout)
         self.uses_environment = bool(getattr(PLANTS.get(self.underlying), "uses_environment", False))
-        self._thread = None
+        self._thread: threading.Thread | None = None
         self.stop_reason: str | None = None
         self.events: list[dict] = []
 
@@ -143,21 +143,23 @@ class CanPlant:
                        watchdog_us=self.watchdog_us + self.dt_us)  # one lost period more: see docs/can.md
         self.rig.reset(eta)
         self.k, self.t_us = 0, 0
-        self.sent, self.received = {}, {}
+        self.sent: dict[str, int] = {}  # per message name
+        self.received: dict[str, int] = {}
         self.garbage_sent = self.garbage_received = 0
         self.stale_episodes = self.watchdog_stops = 0
         self.max_state_age_us = 0
         self.watchdog, self.stop_reason, self.events = False, None, []
         self.dead_reckoned = eta.copy()
-        self.nu_sent, self.commands = np.zeros(3), []
+        self.nu_sent = np.zeros(3)
+        self.commands: list[tuple[float, ...]] = []  # (t, u, v, r) per control period
         # the estimate: the pose the boat was put at, until frames say otherwise
         self.pos, self.psi, self.r = eta[:2].copy(), float(eta[2]), 0.0
         self.vel = np.zeros(2)
         self.pos_us = self.head_us = 0  # arrival (us) of the position and heading in use
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self.rig.run_lockstep, args=(self._stop,),
-                                        name=f"autoberth-rig-{channel}", daemon=True)
-        self._thread.start()
+        self._thread = thread = threading.Thread(target=self.rig.run_lockstep, args=(self._stop,),
+                                                 name=f"autoberth-rig-{channel}", daemon=True)
+        thread.start()
         self._collect(0)
         return self._measurement()
 
@@ -195,7 +197,7 @@ class CanPlant:
 
     # --- inside --------------------------------------------------------------------------
     @classmethod
-    def for_scenario(cls, dt: float, scenario, vessel=None, **kwargs) -> "CanPlant":
+    def for_scenario(cls, dt: float, scenario, vessel=None, **kwargs) -> CanPlant:
         """The CAN plant of ``scenario`` (``plants.make_plant`` calls this); ``kwargs`` as for
         the constructor."""
         return cls(dt, scenario=scenario, vessel=vessel, **kwargs)
@@ -224,7 +226,7 @@ class CanPlant:
                 waited += 0.5
                 if self.rig.error is not None:
                     raise RuntimeError(f"the CAN rig failed: {self.rig.error!r}") from self.rig.error
-                if waited >= self.wall_timeout or not self._thread.is_alive():
+                if waited >= self.wall_timeout or self._thread is None or not self._thread.is_alive():
                     raise RuntimeError(f"the CAN rig did not answer for {waited:.0f} s of wall clock "
                                        f"(simulated time {self.t_us / _US:.2f} s)")
                 continue
@@ -320,6 +322,7 @@ class CanPlant:
         if not hasattr(self, "rig"):
             return {}
         rig, f = self.rig, self.faults
+        assert rig.link is not None  # the lockstep rig of reset always has its link
         dropped = dict(self.link.dropped + rig.link.dropped)
         delayed = dict(self.link.delayed + rig.link.delayed)
         silenced = dict(self.link.silenced + rig.link.silenced)
@@ -401,7 +404,7 @@ class CanPlant:
     def __del__(self):
         try:
             self.close()
-        except Exception:
+        except Exception:  # noqa: BLE001 - __del__ must not raise (at exit the bus may be gone)
             pass
 
 

@@ -20,9 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .codec import (SETPOINT_MESSAGES, STATE_MESSAGES, STATE_PERIOD_S, Codec, setpoint_part,
-                        state_values)
 from ..plants import Setpoint
+from .codec import SETPOINT_MESSAGES, STATE_MESSAGES, STATE_PERIOD_S, Codec, setpoint_part, state_values
 
 __all__ = ["BusFaults", "Link", "MAX_DELAY_S", "PlantDriver", "Rig", "garbage_frame", "ramp_to_zero"]
 
@@ -91,7 +90,9 @@ class Link:
         self.faults, self.rng, self.codec = faults, rng, codec
         self.silent_us = (None if faults.silent_after is None or not silenced
                           else int(round(faults.silent_after * _US)))
-        self.dropped, self.delayed, self.silenced = Counter(), Counter(), Counter()
+        self.dropped: Counter[str] = Counter()  # per message name
+        self.delayed: Counter[str] = Counter()
+        self.silenced: Counter[str] = Counter()
         self.max_delay_us = 0
         self._queue: list = []
         self._seq = 0
@@ -214,7 +215,9 @@ class Rig:
         self.garbage_rng, self.garbage = garbage_rng, float(garbage)
         self.tick_us, self.period_us = self.driver.tick_us, int(period_us)
         self.stop_decel, self.watchdog_us = tuple(stop_decel), int(watchdog_us)
-        self.sent, self.received, self.garbage_sent, self.garbage_received = Counter(), Counter(), 0, 0
+        self.sent: Counter[str] = Counter()  # per message name
+        self.received: Counter[str] = Counter()
+        self.garbage_sent, self.garbage_received = 0, 0
         self.watchdog_stops = 0
         self.first_stop_s: float | None = None  # when the rig's own watchdog first stopped the boat
         self.error: BaseException | None = None
@@ -340,7 +343,7 @@ class Rig:
                     self.link.arrive(frame, self.t_us)
                 else:
                     self.take(frame)
-        except BaseException as exc:  # reported by the controller side, never lost
+        except BaseException as exc:  # noqa: BLE001 - reported by the controller side, never lost
             self.error = exc
 
     # --- wall clock (hardware) -----------------------------------------------------------

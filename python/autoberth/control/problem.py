@@ -8,20 +8,20 @@ of ``ocp`` (no field index is written here).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Sequence
 
 import numpy as np
 from shapely.geometry import Point
 from shapely.geometry import Polygon as ShapelyPolygon
 
 from .. import geometry
-from ..planning import planner
 from ..ocp import BOUNDARY, HALFSPACE, HALFSPACES_PER_OBSTACLE, MOVING, STATIC, ParamLayout
+from ..planning import planner
 from ..scenario import Harbor, Scenario, Traffic
-from .supervisor import Targets
 from ..sim.world import Snapshot
+from .supervisor import Targets
 
 __all__ = ["MpcMap", "ProblemSpec", "StaticSlots", "build_map", "build_parameters", "capped_bounds"]
 
@@ -105,6 +105,7 @@ class MpcMap:
 
 
 from ..planning.approach import HULL_BUFFER  # noqa: E402  (m the hull terms keep beyond the margin)
+
 BERTH_GAP = 0.3  # m the circles stay short of the berth pose's reference points
 
 
@@ -241,7 +242,7 @@ class ProblemSpec:
         return inflated_axes(tuple(tr.semi_axes), self.padding + self.traffic_margin(tr))
 
     @classmethod
-    def of(cls, scenario: Scenario, config) -> "ProblemSpec":
+    def of(cls, scenario: Scenario, config) -> ProblemSpec:
         v, s = scenario.vessel, config.sizes
         horizon_time = s.horizon * s.dt
         lookahead = max(v.cruise_speed * horizon_time, 2.0)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from ..sim import RunResult
 from .metrics import clearance_series, compute_metrics, trajectory_rows
 from .plot import animate_run, plot_run
-from ..sim import RunResult
 
 __all__ = ["TRAJECTORY_HEADER", "write_outputs", "write_trajectory"]
 

@@ -12,8 +12,8 @@ from collections.abc import Iterator
 import numpy as np
 
 from .. import geometry
-from ..scenario import Scenario, Traffic
 from ..plants.report import metrics_extras
+from ..scenario import Scenario, Traffic
 from ..sim import RunResult
 
 __all__ = [

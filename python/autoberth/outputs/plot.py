@@ -16,10 +16,10 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon as PolygonPatch
 
 from .. import geometry
-from .metrics import clearance_series, compute_metrics, traffic_ellipse
 from ..scenario import Scenario
-from ..solvers.base import Status
 from ..sim import RunResult
+from ..solvers.base import Status
+from .metrics import clearance_series, compute_metrics, traffic_ellipse
 
 __all__ = ["animate_run", "plot_map", "plot_run"]
 
@@ -200,8 +200,8 @@ def plot_run(run: RunResult, metrics: dict | None = None, clearances=None) -> Fi
                 ax.add_patch(PolygonPatch(_xy(traffic_ellipse(vessel, 0.0)), closed=True,
                                           fc=_TRAFFIC, ec=_TRAFFIC, alpha=alpha, lw=0.8,
                                           zorder=2))
-                ax.text(*vessel.center, f"{t[k]:.0f}", fontsize=6, ha="center",
-                        va="center", color="k", zorder=5)
+                cx, cy = vessel.center
+                ax.text(cx, cy, f"{t[k]:.0f}", fontsize=6, ha="center", va="center", color="k", zorder=5)
         # obstacles that appeared during the run (events), hatched
         base = {tuple(map(tuple, o)) for o in sc.harbor.obstacles}
         extra = {tuple(map(tuple, o)) for k in range(len(t)) for o in run.harbor_at(k).obstacles} - base

@@ -27,8 +27,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from .dynamics import Boat
 from ..ocp import Formulation, Sizes
+from .dynamics import Boat
 from .rig import Rig
 from .sensors import SensorModel
 from .vessel_model import VesselModel, load_vessel
@@ -57,7 +57,7 @@ class Setpoint:
     nu1: np.ndarray  # (3,) the plan's command for the next period
 
     @classmethod
-    def hold(cls, eta, nu=(0.0, 0.0, 0.0)) -> "Setpoint":
+    def hold(cls, eta, nu=(0.0, 0.0, 0.0)) -> Setpoint:
         """Stay at ``eta`` (no prediction available)."""
         eta, nu = np.asarray(eta, float), np.asarray(nu, float)
         return cls(eta0=eta, nu0=nu, eta1=eta, nu1=nu)
@@ -121,6 +121,8 @@ class DynamicPlant:
 
     name = "dynamic"
     uses_environment = True
+    _setpoint: Setpoint | None  # the rig's current setpoint (set by reset)
+    _period_cmd: np.ndarray | None  # the command of the period under way
 
     def __init__(self, dt: float, *, vessel=None, environment=None, sensors=None):
         self.dt = float(dt)
@@ -133,7 +135,7 @@ class DynamicPlant:
         self.reset(np.zeros(3))
 
     @classmethod
-    def for_scenario(cls, dt: float, scenario, vessel=None) -> "DynamicPlant":
+    def for_scenario(cls, dt: float, scenario, vessel=None) -> DynamicPlant:
         """The plant of ``scenario``: its environment and sensors, and ``vessel``."""
         return cls(dt, vessel=vessel, environment=scenario.environment, sensors=scenario.sensors)
 
@@ -320,7 +322,8 @@ def check_environment(scenario, plant) -> None:
     if env is None or env.calm or cls is None or getattr(cls, "uses_environment", False):
         return
     speed, direction = env.wind
+    name = plant if isinstance(plant, str) else plant.name
     raise ScenarioError(
         f"{scenario.source}: environment: wind {speed:g} m/s from {np.degrees(direction):g} deg and "
-        f"current ({env.current[0]:g}, {env.current[1]:g}) m/s would be ignored: the {cls.name} "
+        f"current ({env.current[0]:g}, {env.current[1]:g}) m/s would be ignored: the {name} "
         f"plant has no wind or current (remove [environment], or choose a plant that models them)")

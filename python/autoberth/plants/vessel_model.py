@@ -21,7 +21,7 @@ from dataclasses import MISSING, dataclass, field, fields
 from importlib import resources
 from pathlib import Path
 
-from ..scenario import FieldError, ScenarioError, _Checker, _MISSING
+from ..scenario import _MISSING, FieldError, ScenarioError, _Checker
 
 __all__ = ["AddedMass", "BLENDERMANN", "BowThruster", "DEFAULT_VESSEL", "Damping", "Drives", "Hull",
            "RigTuning", "VesselError", "VesselModel", "Windage", "load_vessel", "parse_vessel"]

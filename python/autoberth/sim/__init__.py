@@ -6,8 +6,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .. import geometry
-from ..scenario import Scenario
 from ..plants import Setpoint
+from ..scenario import Scenario
 from .world import Snapshot
 
 __all__ = ["RunResult", "docked", "run"]
@@ -59,7 +59,8 @@ class RunResult:
         if self.traffic_log:
             return self.traffic_log[k]
         t = float(self.t[k])
-        return tuple(replace(v, center=tuple(map(float, v.center_at(t)))) for v in self.scenario.traffic)
+        centers = [v.center_at(t) for v in self.scenario.traffic]
+        return tuple(replace(v, center=(float(c[0]), float(c[1]))) for v, c in zip(self.scenario.traffic, centers))
 
     def harbor_at(self, k: int):
         return self.harbor_log[k] if self.harbor_log else self.scenario.harbor
@@ -73,7 +74,8 @@ def swept_clearance(vessel, eta0, eta1, harbor, traffic, dt: float, substeps: in
     """The smallest clearance of the real hull over one control step, from pose ``eta0`` to
     ``eta1``: at ``eta1`` and at ``substeps - 1`` poses between (x, y and the wrapped heading
     interpolated linearly; traffic moved at its velocity from the snapshots ``traffic`` taken at
-    the step's start, and at ``eta1`` the snapshots ``traffic_end`` when given). A contact shorter than a step cannot fall between two rows.
+    the step's start, and at ``eta1`` the snapshots ``traffic_end`` when given). A contact
+    shorter than a step cannot fall between two rows.
 
     The poses between are skipped when they cannot matter: no hull point moves farther than
     |dx| + |dpsi| * (half diagonal), so a clearance larger than that at both ends is a

@@ -6,8 +6,8 @@ the public API all read it. Each name is defined by its class (``PanocSolver.NAM
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from .base import SolveOutcome, Solver, Status
 from .casadi_nlp import BASELINES

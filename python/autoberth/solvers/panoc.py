@@ -14,7 +14,6 @@ import numpy as np
 from ..ocp import NU, Formulation, Sizes, check_plan
 from .base import SolveOutcome
 
-
 #: environment variable: load the compiled solver from this file instead of the installed one
 #: (the scaling study runs each size's build in its own process this way)
 EXTENSION_ENV = "AUTOBERTH_SOLVER_EXTENSION"
@@ -29,7 +28,7 @@ def extension():
         path = os.environ.get(EXTENSION_ENV)
         if path:
             spec = importlib.util.spec_from_file_location("autoberth._solver", path)
-            if spec is None or not Path(path).is_file():
+            if spec is None or spec.loader is None or not Path(path).is_file():
                 raise RuntimeError(f"{EXTENSION_ENV}={path}: no such compiled solver")
             module = importlib.util.module_from_spec(spec)
             spec.loader.exec_module(module)
@@ -45,7 +44,7 @@ def extension():
 
 
 
-def compiled_solver(backend: str = "native", settings: "PanocSettings | None" = None, **overrides):
+def compiled_solver(backend: str = "native", settings: PanocSettings | None = None, **overrides):
     """The compiled extension's ``Solver`` with ``settings`` (default ``PanocSettings()``) and
     single fields overridden, e.g. ``compiled_solver(max_iterations=3)``."""
     settings = replace(settings or PanocSettings(), **overrides)
@@ -91,7 +90,7 @@ class PanocSettings:
     REALTIME_CAP_MS: ClassVar[float] = 4.5
 
     @classmethod
-    def realtime(cls, cap_ms: float | None = None, **overrides) -> "PanocSettings":
+    def realtime(cls, cap_ms: float | None = None, **overrides) -> PanocSettings:
         """The defaults with the wall-clock cap (``REALTIME_CAP_MS`` unless given)."""
         return cls(max_duration_ms=cls.REALTIME_CAP_MS if cap_ms is None else cap_ms, **overrides)
 

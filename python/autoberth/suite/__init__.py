@@ -89,9 +89,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .report import SUMMARY_LABELS, format_value, write_report
 from ..control.supervisor import Mode
 from ..scenario import Environment, Scenario, ScenarioError, load_scenario
+from ..solvers import Solver
+from .report import SUMMARY_LABELS, format_value, write_report
 
 __all__ = [
     "COLUMNS",
@@ -165,7 +166,7 @@ class _RunTimeout(Exception):
     pass
 
 
-def _one_line(text: str) -> str:
+def _one_line(text: object) -> str:
     return " ".join(str(text).split())
 
 
@@ -303,7 +304,7 @@ class Task:
     variant: int  # 0: the scenario as written; k: the random variant <name>-r<k>
     seed: int | None  # the suite's seed for a random variant, None for the file's own start
     out_dir: str  # DIR/runs/<run>
-    solver: object = "panoc"  # a solver name, or a (picklable) solver object
+    solver: str | Solver = "panoc"  # a solver name, or a (picklable) solver object
     timeout: float = DEFAULT_TIMEOUT_S
     plant: str = "kinematic"  # one of PLANTS
 
@@ -313,7 +314,7 @@ def _folder_name(name: str) -> str:
 
 
 def make_tasks(scenarios: Sequence[Scenario], out: str | Path, *, random: int = 0, seed: int = 0,
-               solver: object = "panoc", timeout: float = DEFAULT_TIMEOUT_S,
+               solver: str | Solver = "panoc", timeout: float = DEFAULT_TIMEOUT_S,
                plant: str = "kinematic") -> list[Task]:
     """The suite's tasks, in order: each scenario, then its ``random`` variants (with random
     weather on a plant other than the kinematic one).
@@ -372,7 +373,7 @@ def failed_row(task: Task, failure: str, wall_s: float | None = None, reason: st
 def _flatten_metrics(m: dict) -> dict:
     """metrics.json -> flat columns: nested dicts as ``<key>_<field>``, the 3-vectors as
     ``<key>_u/_v/_r``, the per-vessel clearances as their minimum, ``events`` as a count."""
-    row = {}
+    row: dict[str, object] = {}
     for key, value in m.items():
         if key in _PLANT_KEYS:
             continue
@@ -572,7 +573,7 @@ def _run_local(tasks: Sequence[Task], workers: int, on_row: Callable[[Task, dict
                 s.give(pending.popleft())
         while any(s.task is not None for s in slots):
             busy = [s for s in slots if s.task is not None]
-            deadline = min(s.started + s.task.timeout + HARD_KILL_GRACE_S for s in busy)
+            deadline = min(s.started + s.task.timeout + HARD_KILL_GRACE_S for s in busy if s.task is not None)
             _wait_any([s.conn for s in busy] + [s.proc.sentinel for s in busy],
                       timeout=max(0.0, deadline - time.perf_counter()))
             for i, s in enumerate(slots):
@@ -678,8 +679,10 @@ def _values(rows, key) -> np.ndarray:
 def _stat(x: np.ndarray, how: str) -> float | None:
     if x.size == 0:
         return None
-    value = {"median": np.median, "min": np.min, "max": np.max, "mean": np.mean,
-             "p95": lambda a: np.percentile(a, 95)}[how](x)
+    stats: dict[str, Callable[[np.ndarray], float]] = {
+        "median": np.median, "min": np.min, "max": np.max, "mean": np.mean,
+        "p95": lambda a: np.percentile(a, 95)}
+    value = stats[how](x)
     return float(value)
 
 
@@ -784,7 +787,7 @@ class SuiteResult:
 
 def run_suite(scenarios: Sequence[Scenario], out: str | Path, *, errors: Sequence[tuple[str, str]] = (),
               random: int = 0, seed: int = 0, workers: int | None = None, client=None,
-              solver: object = "panoc", timeout: float = DEFAULT_TIMEOUT_S,
+              solver: str | Solver = "panoc", timeout: float = DEFAULT_TIMEOUT_S,
               progress: bool = False, plant: str = "kinematic") -> SuiteResult:
     """Run a suite and write its outputs into ``out``.
 

@@ -11,8 +11,8 @@ berth centred on the wet part of its face (which must be a hull long), not on th
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, replace
-from typing import Iterator
 
 import numpy as np
 from shapely.geometry import LineString
@@ -92,7 +92,7 @@ def random_starts(scenario: Scenario, n: int, seed: int, clearance: float = 3.0,
     v, harbor = scenario.vessel, scenario.harbor
     box = np.asarray(harbor.boundary, float)
     lo, hi = box.min(axis=0), box.max(axis=0)
-    out = []
+    out: list[tuple[float, float, float]] = []
     for _ in range(tries):
         if len(out) == n:
             break

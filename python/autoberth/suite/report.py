@@ -139,8 +139,8 @@ def _picture(out: Path, run: str) -> str | None:
 def _cell(key: str, row: dict, out: Path) -> str:
     value = row.get(key)
     numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
-    if numeric:
-        sort_key = repr(float(value)) if math.isfinite(float(value)) else ""
+    if numeric and isinstance(value, (int, float)):  # (the second test narrows the type)
+        sort_key = repr(float(value)) if math.isfinite(value) else ""
     else:
         sort_key = "" if value is None else str(value)
     text = _esc(format_value(key, value))
