@@ -1,8 +1,9 @@
 """The compiled baselines (``ipopt-ms-jit``, ``fatrop-jit``) against the SX-VM ones.
 
 One size only (the realistic problem's live slots: 2 static, 1 moving, 4 boundary rows), so at
-most two libraries are compiled (~30 s each, once: they are cached in build/jit, and later runs
-only load them).
+most two libraries are compiled (~30 s each, once per session: conftest points
+``AUTOBERTH_JIT_DIR`` at the session's temporary folder, and later builds in the session only
+load them).
 """
 from __future__ import annotations
 

@@ -59,8 +59,9 @@ gradient) is written to one C file by ``generate_dependencies``, compiled with `
 -march=native -fPIC -shared`` (``JIT_FLAGS``: the CPU's own instructions, as PANOC's extension
 is built; on 300 Krossholmen steps -march=native took the median from 5.4 to 4.7 ms (IPOPT-MS)
 and 4.7 to 3.9 ms (fatrop) against -O2 alone, -O3 over -O2 within 2 %) and loaded
-(``nlpsol(name, plugin, "x.so")``). The library is cached in build/jit
-(``AUTOBERTH_JIT_DIR``) under the sha256 of the C, the compiler and the flags: the same
+(``nlpsol(name, plugin, "x.so")``). The library is cached in the per-user cache folder
+(``$XDG_CACHE_HOME/autoberth/jit``, else ``~/.cache/autoberth/jit``; ``AUTOBERTH_JIT_DIR``
+overrides) under the sha256 of the C, the compiler and the flags: the same
 formulation and size always give the same file, compiled once per machine. casadi's own
 ``jit`` option has no disk cache (it recompiles in every process). Measured (``autoberth bench
 scenarios/small.toml scenarios/krossholmen.toml``, 1,376 paired steps, 2 shared cores): one size
@@ -134,8 +135,9 @@ def _check_options(who: str, *, tol, max_iter, mu_init, push=1e-8, options=None)
         raise ValueError(f"{who}: solver options must be a dict, got {type(options).__name__}")
 
 
-#: where compiled NLP libraries are cached (``AUTOBERTH_JIT_DIR`` overrides; ignored by git)
-JIT_DIR = Path(__file__).resolve().parents[3] / "build" / "jit"
+#: where compiled NLP libraries are cached: a per-user cache folder, never inside a checkout or
+#: an installed package (``AUTOBERTH_JIT_DIR`` overrides)
+JIT_DIR = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "autoberth" / "jit"
 JIT_DIR_ENV = "AUTOBERTH_JIT_DIR"
 JIT_CC_ENV = "AUTOBERTH_JIT_CC"  # the C compiler command (default gcc)
 JIT_FLAGS = ("-O3", "-march=native", "-fPIC", "-shared")
