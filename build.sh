@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # autoberth set-up, run and test.
-#   ./build.sh        set up (idempotent): .venv, pinned deps, code generation, release build
+#   ./build.sh        set up (idempotent): .venv, pinned deps, code generation, release build,
+#                     Debian's chromium for the report tests (apt-get, when root and it is missing)
 #   ./build.sh run    set up, then dock the default scenario into out/
 #   ./build.sh test   set up, then run the test suite
 set -euo pipefail
@@ -31,8 +32,9 @@ PYEOF
 )
     echo "$want" > "$stamp"
   fi
-  # Code generation (skipped when the formulation and sizes are unchanged).
-  PYTHONPATH=python "$VENV/bin/python" codegen/generate.py
+  # Code generation into build/solver, where rust/autoberth-solver/Cargo.toml expects the crate
+  # (skipped when the formulation and sizes are unchanged).
+  PYTHONPATH=python "$VENV/bin/python" codegen/generate.py --out build/solver
   # Release build of the pyo3 extension into the venv (cargo rebuilds only what changed).
   log "building the Rust solver (release)"
   local cargo_flags=()
@@ -43,10 +45,36 @@ PYEOF
   # RUSTFLAGS of your own (even empty, for a portable build) replaces it.
   RUSTFLAGS=${RUSTFLAGS-"-C target-cpu=native"} VIRTUAL_ENV="$PWD/$VENV" PATH="$PWD/$VENV/bin:$PATH" \
     "$VENV/bin/maturin" develop --release --quiet "${cargo_flags[@]}" 2>&1 \
-    | grep -vE "^(warning: icasadi|Requirement already satisfied|📦|🔗|🐍|💻|✏️|🛠|🍹|📡)" >&2 || true
+    | grep -vE "^(warning: icasadi|Requirement already satisfied|Ignoring |Looking in links|📦|🔗|🐍|💻|✏️|🛠|🍹|📡)" >&2 || true
   "$VENV/bin/python" -c "import autoberth._solver as s; assert s.build_profile() == 'release', s.build_profile()" \
     || { log "the solver extension did not build"; exit 1; }
+  chromium_setup
   log "set-up done in $((SECONDS - t0)) s"
+}
+
+# Headless Chromium renders the suite's HTML report in tests/test_suite.py. The tests never install
+# anything: Debian's chromium is installed here, when it is missing, apt-get exists and we are root.
+chromium_setup() {
+  command -v chromium >/dev/null && return 0
+  local install=(apt-get install -y chromium) aptlog
+  if ! command -v apt-get >/dev/null || [ "$(id -u)" != 0 ]; then
+    log "WARNING: chromium is not on PATH (the report tests need it): install it, e.g. as root: ${install[*]}"
+    return 0
+  fi
+  aptlog=$(mktemp)
+  log "installing Debian's chromium for the report tests: ${install[*]}"
+  if ! DEBIAN_FRONTEND=noninteractive "${install[@]}" >"$aptlog" 2>&1; then
+    log "the install failed: apt-get update, then ${install[*]} again"
+    DEBIAN_FRONTEND=noninteractive apt-get update >>"$aptlog" 2>&1 || true
+    DEBIAN_FRONTEND=noninteractive "${install[@]}" >>"$aptlog" 2>&1 || true
+  fi
+  if command -v chromium >/dev/null; then
+    log "chromium installed: $(command -v chromium)"
+  else
+    tail -n 5 "$aptlog" >&2
+    log "WARNING: chromium could not be installed (the report tests will fail): run as root: apt-get update && ${install[*]}"
+  fi
+  rm -f "$aptlog"
 }
 
 case "${1:-}" in
@@ -59,7 +87,8 @@ case "${1:-}" in
     setup
     shift || true
     set +e
-    "$VENV/bin/python" -m pytest "$@"
+    # -p no:cacheprovider: no .pytest_cache in the checkout (conftest keeps the other caches out)
+    "$VENV/bin/python" -m pytest -p no:cacheprovider "$@"
     rc=$?
     set -e
     if [ "$rc" -eq 5 ]; then log "pytest collected no tests: failing"; exit 1; fi

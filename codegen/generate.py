@@ -1,9 +1,13 @@
 """Generate the PANOC solver crate from autoberth.ocp with opengen.
 
-    python codegen/generate.py [--out build/solver] [--horizon 40] [--static 16] ... [--force]
+    PYTHONPATH=python python codegen/generate.py [--out DIR] [--horizon 40] [--static 16] ... [--force]
 
-The output is a build product (ignored by git). It is regenerated only when the formulation, this
-module, the sizes or the tool versions change: a fingerprint of all of them sits next to the crate.
+``--out DIR`` is the folder written into: the crate goes to ``DIR/autoberth_mpc`` and the
+layout to ``DIR/layout.rs``. Its default is ``build/solver`` of the checkout this file lives in,
+the path ``rust/autoberth-solver/Cargo.toml`` and ``build.rs`` expect (``./build.sh`` passes it);
+the scaling study passes its own per-size folders. The output is a build product (ignored by
+git). It is regenerated only when the formulation, this module, the sizes or the tool versions
+change: a fingerprint of all of them sits next to the crate.
 Besides the crate it writes ``layout.rs``: the parameter layout, every slot field offset and the
 solver status strings, emitted from their one definition in Python for the Rust wrapper.
 """
@@ -28,7 +32,7 @@ from autoberth.solvers.panoc import PanocSettings
 ROOT = Path(__file__).resolve().parent.parent  # the checkout this generator lives in
 WRAPPER = ROOT / "rust" / "autoberth-solver"
 OPTIMIZER_NAME = "autoberth_mpc"
-DEFAULT_OUT = ROOT / "build" / "solver"
+DEFAULT_OUT = ROOT / "build" / "solver"  # where rust/autoberth-solver/Cargo.toml's dependencies point
 
 
 def engine_version() -> str:
@@ -183,15 +187,17 @@ def generate(sizes: Sizes, out: Path, force: bool = False) -> Path:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
+                    help="folder to write DIR/autoberth_mpc and DIR/layout.rs into (default: "
+                         "build/solver of this checkout, where rust/autoberth-solver expects them)")
     d = Sizes()
-    ap.add_argument("--horizon", type=int, default=d.horizon)
-    ap.add_argument("--dt", type=float, default=d.dt)
-    ap.add_argument("--static", type=int, default=d.n_static)
-    ap.add_argument("--moving", type=int, default=d.n_moving)
-    ap.add_argument("--path", type=int, default=d.n_path)
-    ap.add_argument("--boundary", type=int, default=d.n_boundary)
-    ap.add_argument("--force", action="store_true")
+    ap.add_argument("--horizon", type=int, default=d.horizon, help="horizon N (default %(default)s)")
+    ap.add_argument("--dt", type=float, default=d.dt, help="step length, s (default %(default)s)")
+    ap.add_argument("--static", type=int, default=d.n_static, help="static-obstacle slots (default %(default)s)")
+    ap.add_argument("--moving", type=int, default=d.n_moving, help="moving-obstacle slots (default %(default)s)")
+    ap.add_argument("--path", type=int, default=d.n_path, help="path points (default %(default)s)")
+    ap.add_argument("--boundary", type=int, default=d.n_boundary, help="boundary rows (default %(default)s)")
+    ap.add_argument("--force", action="store_true", help="generate even when the fingerprint matches")
     a = ap.parse_args(argv)
     sizes = Sizes(horizon=a.horizon, dt=a.dt, n_static=a.static, n_moving=a.moving,
                   n_path=a.path, n_boundary=a.boundary)
