@@ -214,7 +214,6 @@ def cmd_dock(args) -> int:
 
 def cmd_bench(args) -> int:
     from .bench import run_bench
-
     from .ocp import Sizes
 
     for name in args.solvers.split(","):
@@ -223,10 +222,15 @@ def cmd_bench(args) -> int:
     scenarios = [_load(s) for s in args.scenarios]
     default = Sizes()
     if set(args.horizon) != {default.horizon} or set(args.static_slots) != {default.n_static}:
-        from .bench.scaling import run_scaling
+        from .bench.scaling import find_checkout, run_scaling
 
+        try:
+            root = find_checkout(args.source)
+        except ValueError as exc:
+            raise CliError(f"bench: {exc}") from None
         run_scaling(list(args.scenarios), args.horizon, args.static_slots, Path(args.out),
-                    log=lambda msg: print(f"scaling: {msg}", file=sys.stderr, flush=True))
+                    log=lambda msg: print(f"scaling: {msg}", file=sys.stderr, flush=True),
+                    source=root, build=args.build)
         return 0
     solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
     return run_bench(scenarios, solvers, horizons=args.horizon, out=Path(args.out),
@@ -419,6 +423,12 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--static-slots", type=int, nargs="+", default=[16],
                    help="static-obstacle slot counts; other than 16 runs the scaling study")
     b.add_argument("--out", default="bench-out")
+    b.add_argument("--source", default=None, metavar="DIR",
+                   help="scaling study: the source checkout to build each size from (codegen/, "
+                        "rust/; default: the current directory)")
+    b.add_argument("--build", default=None, metavar="DIR",
+                   help="scaling study: the folder its per-size builds go into "
+                        "(default: build/scaling of the checkout)")
     b.add_argument("--no-closed-loop", action="store_true", help="skip the closed loops driven by each baseline")
     b.add_argument("--no-realtime", action="store_true",
                    help="skip the real-time rows (PANOC with its 4.5 ms and 10 ms wall-clock caps)")

@@ -1,16 +1,21 @@
 """Scaling study: solve time against the horizon N and the number of static slots.
 
-One solver is generated and compiled per size into ``build/scaling/<tag>/``, which mirrors the
-repository (``rust/autoberth-solver`` beside ``build/solver``), so the wrapper crate builds there
-unchanged (cached: codegen's fingerprint skips unchanged sizes, cargo unchanged builds). Each
-size runs in its own process, with ``AUTOBERTH_SOLVER_EXTENSION`` naming its build, because the
-generated C keeps its workspaces in global statics and two generated solvers cannot share one
-binary.
+It needs a source checkout (``codegen/generate.py`` and ``rust/autoberth-solver``): ``--source
+DIR`` names it, by default the current directory when it is one; an installed package alone cannot
+build solvers. One solver is generated and compiled per size into ``BUILD/<tag>/`` (``--build
+BUILD``, by default ``build/scaling`` of the checkout, its ignored build folder; nothing else is
+written but the results in ``--out``), which mirrors the repository (``rust/autoberth-solver``
+beside ``build/solver``), so the wrapper crate builds there unchanged (cached: codegen's
+fingerprint skips unchanged sizes, cargo unchanged builds; cargo's target folder is
+``BUILD/target``). Each size runs in its own process, with ``AUTOBERTH_SOLVER_EXTENSION`` naming
+its build, because the generated C keeps its workspaces in global statics and two generated
+solvers cannot share one binary.
 
-    autoberth bench SCENARIO... --horizon 20 40 80 --static-slots 8 16 32
+    autoberth bench SCENARIO... --horizon 20 40 80 --static-slots 8 16 32 [--source DIR] [--build DIR]
 """
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import shutil
@@ -25,19 +30,44 @@ from ..ocp import Sizes
 from ..solvers.panoc import EXTENSION_ENV
 
 _WRAPPER_FILES = ("Cargo.toml", "Cargo.lock", "build.rs", "src/lib.rs", "src/native.rs")
+GENERATOR = Path("codegen") / "generate.py"
+WRAPPER = Path("rust") / "autoberth-solver"
 
 
-def _build(sizes: Sizes, base: Path, log) -> dict:
-    """Generate and compile the extension for ``sizes``; return paths and timings."""
-    from codegen.generate import ROOT, WRAPPER, generate  # the checkout's generator (sys.path)
+def find_checkout(source: str | os.PathLike | None = None) -> Path:
+    """The source checkout the study builds from: ``source``, or the current directory. Raises
+    ValueError (one line) when it holds no ``codegen/generate.py`` and ``rust/autoberth-solver``."""
+    root = Path.cwd() if source is None else Path(source)
+    missing = [str(p) for p in (GENERATOR, WRAPPER / "Cargo.toml") if not (root / p).is_file()]
+    if missing:
+        where = "the current directory" if source is None else str(source)
+        raise ValueError(f"the scaling study builds one solver per size and needs a source checkout, "
+                         f"but {where} has no {' or '.join(missing)}: run it from the checkout "
+                         f"or pass --source DIR")
+    return root.resolve()
 
+
+def _generator(root: Path):
+    """The checkout's codegen/generate.py as a module (it finds the checkout from its own path)."""
+    spec = importlib.util.spec_from_file_location("autoberth_codegen_generate", root / GENERATOR)
+    if spec is None or spec.loader is None:
+        raise RuntimeError(f"cannot load {root / GENERATOR}")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _build(sizes: Sizes, root: Path, base: Path, log) -> dict:
+    """Generate and compile the extension for ``sizes`` from the checkout ``root`` into
+    ``base``; return paths and timings."""
+    gen = _generator(root)
     tree = base / sizes.tag()  # a mirror of the repository's layout for this size
     t0 = time.perf_counter()
-    crate = generate(sizes, tree / "build" / "solver")
+    crate = gen.generate(sizes, tree / "build" / "solver")
     t_gen = time.perf_counter() - t0
-    wrapper = tree / WRAPPER.relative_to(ROOT)
+    wrapper = tree / WRAPPER
     for name in _WRAPPER_FILES:
-        src, dst = WRAPPER / name, wrapper / name
+        src, dst = root / WRAPPER / name, wrapper / name
         if not dst.exists() or dst.read_bytes() != src.read_bytes():
             dst.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(src, dst)
@@ -60,8 +90,8 @@ def _build(sizes: Sizes, base: Path, log) -> dict:
 def _worker(sizes: Sizes, scenarios: list[str]) -> dict:
     """Run inside a process whose AUTOBERTH_SOLVER_EXTENSION names the per-size build."""
     from ..api import simulate
-    from ..outputs.metrics import compute_metrics
     from ..control.mpc import MpcConfig
+    from ..outputs.metrics import compute_metrics
     from ..scenario import load_scenario
     from ..solvers.panoc import PanocSolver
 
@@ -69,9 +99,10 @@ def _worker(sizes: Sizes, scenarios: list[str]) -> dict:
     for path in scenarios:
         sc = load_scenario(path)
         solver = PanocSolver(sizes)
-        rec = []
+        rec: list = []
         run = simulate(sc, config=MpcConfig(sizes=sizes), solver=solver,
-                       on_step=lambda k, e, res: rec.append((res.outcome.iterations, res.params, res.warm)))
+                       on_step=lambda k, e, res, rec=rec: rec.append((res.outcome.iterations, res.params,
+                                                                      res.warm)))
         m = compute_metrics(run)
         docked.append(bool(m["docked"]))
         ms += list(run.solve_ms)
@@ -93,22 +124,28 @@ def _fit(x, y) -> float | None:
     return float(np.polyfit(np.log(x), np.log(y), 1)[0])
 
 
-def run_scaling(scenarios: list[str], horizons, slots, out: Path, log=print) -> dict:
+def run_scaling(scenarios: list[str], horizons, slots, out: Path, log=print, *,
+                source: str | os.PathLike | None = None,
+                build: str | os.PathLike | None = None) -> dict:
+    """Build, run and report every size. ``source``: the checkout (default: the current
+    directory, see ``find_checkout``); ``build``: the folder the per-size builds go into (default
+    ``build/scaling`` of the checkout)."""
+    root = find_checkout(source)
     default = Sizes()
     grid = sorted({(n, default.n_static) for n in horizons} | {(default.horizon, s) for s in slots})
-    base = ROOT / "build" / "scaling"
+    base = (root / "build" / "scaling" if build is None else Path(build)).resolve()
     base.mkdir(parents=True, exist_ok=True)
-    rows = []
+    rows: list[dict] = []
     for n, s in grid:
         sizes = Sizes(horizon=n, n_static=s)
-        b = _build(sizes, base, log)
+        b = _build(sizes, root, base, log)
         log(f"running {sizes.tag()} on {len(scenarios)} scenario(s) ...")
-        r = subprocess.run([sys.executable, "-m", "autoberth.bench.scaling", "--worker", str(n), str(s),
-                            *scenarios], capture_output=True, text=True,
-                           env=dict(os.environ, **{EXTENSION_ENV: b["so"]}))
-        if r.returncode != 0:
-            raise RuntimeError(f"scaling run {sizes.tag()} failed:\n{r.stderr[-2000:]}")
-        res = json.loads(r.stdout.strip().splitlines()[-1])
+        proc = subprocess.run([sys.executable, "-m", "autoberth.bench.scaling", "--worker", str(n), str(s),
+                               *scenarios], capture_output=True, text=True,
+                              env=dict(os.environ, **{EXTENSION_ENV: b["so"]}))
+        if proc.returncode != 0:
+            raise RuntimeError(f"scaling run {sizes.tag()} failed:\n{proc.stderr[-2000:]}")
+        res = json.loads(proc.stdout.strip().splitlines()[-1])
         rows.append({"horizon": n, "n_static": s, **b, **res})
     by_n = [r for r in rows if r["n_static"] == default.n_static]
     by_s = [r for r in rows if r["horizon"] == default.horizon]
