@@ -50,7 +50,7 @@ def fingerprint(sizes: Sizes) -> str:
     for f in (package / "ocp.py", Path(__file__).resolve(), package / "solvers" / "base.py"):
         h.update(f.read_bytes())
     h.update(json.dumps({
-        "sizes": sizes.__dict__, "casadi": cs.__version__,
+        "sizes": sizes.__dict__, "casadi": cs.__version__,  # type: ignore[attr-defined]  # not in casadi's stubs
         "opengen": getattr(opengen, "__version__", "unknown"), "open": engine_version(),
     }, sort_keys=True).encode())
     return h.hexdigest()
@@ -127,7 +127,8 @@ def generate(sizes: Sizes, out: Path, force: bool = False) -> Path:
     stamp = crate / ".fingerprint"
     fp = fingerprint(sizes)
     if not force and stamp.exists() and stamp.read_text().strip() == fp:
-        print(f"codegen: {crate.relative_to(ROOT) if crate.is_relative_to(ROOT) else crate} is up to date ({sizes.tag()})")
+        where = crate.relative_to(ROOT) if crate.is_relative_to(ROOT) else crate
+        print(f"codegen: {where} is up to date ({sizes.tag()})")
         return crate
 
     t0 = time.perf_counter()

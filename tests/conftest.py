@@ -7,7 +7,7 @@ from pathlib import Path
 # the checkout's code generator (codegen/generate.py) is importable as ``codegen.generate``
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import autoberth  # noqa: F401,E402  (first: it sets OPENBLAS_NUM_THREADS before numpy loads)
+import autoberth  # noqa: F401,E402,I001  (first: it sets OPENBLAS_NUM_THREADS before numpy loads)
 import matplotlib
 
 matplotlib.use("Agg")
