@@ -53,8 +53,9 @@ class Hull:
 
     def coriolis(self, u: float, v: float, r: float) -> tuple[float, float, float]:
         """C_RB(nu_r) nu_r + C_A(nu_r) nu_r (N, N, N m) at the relative velocity (u, v, r)."""
-        m, xud, yvd = self.m, self.xud, self.yvd
-        return (-(m - yvd) * v * r, (m - xud) * u * r, (xud - yvd) * u * v)
+        m = self.m  # term by term: in still water the same floating-point sums as C_RB(nu) nu + C_A(nu_r) nu_r
+        return (-m * v * r + self.yvd * v * r, m * u * r - self.xud * u * r,
+                (self.xud - self.yvd) * u * v)
 
     def derivative(self, s, tau, current):
         """d/dt of the state s = (x, y, psi, u, v, r) under the force tau = (X, Y, N) (body frame)
