@@ -9,16 +9,22 @@ import numpy as np
 import pytest
 
 import autoberth
-from autoberth import cli
-from autoberth.plants.dynamics import Allocation, Boat, Hull
-from autoberth.control.mpc import (DEFAULT_WEIGHTS, PLANT_ACCEL_SHARE, PLANT_APPROACH_BUFFER, PLANT_TRAFFIC_BUFFER,
-                           PLANT_TRAFFIC_LAG, MpcConfig)
 import autoberth.api
+from autoberth import cli
+from autoberth.control.mpc import (
+    DEFAULT_WEIGHTS,
+    PLANT_ACCEL_SHARE,
+    PLANT_APPROACH_BUFFER,
+    PLANT_TRAFFIC_BUFFER,
+    PLANT_TRAFFIC_LAG,
+    MpcConfig,
+)
 from autoberth.plants import PLANTS, DynamicPlant, Setpoint, check_environment, make_plant
+from autoberth.plants.dynamics import Allocation, Boat, Hull
 from autoberth.plants.report import capability
-from autoberth.scenario import Environment, Sensors
 from autoberth.plants.vessel_model import DEFAULT_VESSEL, VesselError, load_vessel
 from autoberth.plants.weather import GUST_BAND, Gusts, blendermann, norsok_spectrum
+from autoberth.scenario import Environment, Sensors
 
 ROOT = Path(__file__).resolve().parents[1]
 VESSEL = load_vessel(DEFAULT_VESSEL)

@@ -10,21 +10,21 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
-from typing import Mapping, Sequence
 
 import numpy as np
 
 from .. import geometry
-from ..planning import planner
 from ..ocp import NU, WEIGHT_NAMES, Formulation, Sizes
+from ..planning import planner
 from ..planning.approach import HULL_BUFFER, plan_approach, route_maps
-from .problem import MpcMap, ProblemSpec, build_map, build_parameters, capped_bounds
 from ..scenario import Harbor, Scenario, Traffic, Vessel
-from ..solvers.base import SolveOutcome, Solver, Status
-from .supervisor import Mode, ReplanRequest, Route, Supervisor, Targets
 from ..sim.world import Snapshot
+from ..solvers.base import SolveOutcome, Solver, Status
+from .problem import MpcMap, ProblemSpec, build_map, build_parameters, capped_bounds
+from .supervisor import Mode, ReplanRequest, Route, Supervisor, Targets
 
 # Tuned on the shipped scenarios (kinematic plant, default sizes).
 DEFAULT_WEIGHTS = MappingProxyType({
@@ -151,7 +151,7 @@ class MpcConfig:
         return replace(vessel, sway=sway, yaw_rate=yaw)
 
     @classmethod
-    def for_plant(cls, plant="kinematic", vessel=None, base: "MpcConfig | None" = None) -> "MpcConfig":
+    def for_plant(cls, plant="kinematic", vessel=None, base: MpcConfig | None = None) -> MpcConfig:
         """The settings for the MPC driving ``plant`` (a name in ``autoberth.plants.PLANTS``
         or a plant object), derived from the vessel model's measured capability
         (:func:`plant_settings`). The kinematic plant (the MPC's own model, or a CAN rig
@@ -205,7 +205,7 @@ def _plant_name_and_vessel(plant, vessel):
     return name, vessel
 
 
-def plant_settings(vessel=None, base: "MpcConfig | None" = None) -> dict:
+def plant_settings(vessel=None, base: MpcConfig | None = None) -> dict:
     """The MPC's settings for the dynamic plant of ``vessel`` (a VesselModel, a vessel file,
     None for the default), derived from :func:`autoberth.plants.report.capability`:
 
@@ -281,13 +281,15 @@ class PlanKeeper:
                                                             (self.horizon, 1))
         try:
             outcome = self.solver.solve(p, warm)
-        except Exception as exc:  # a backend error is a failed step, never a crash of the loop
+        except Exception as exc:  # noqa: BLE001 - a backend error is a failed step, never a crash of the loop
             outcome = SolveOutcome(nu=warm, cost=float("nan"), status=Status.ERROR,
                                    iterations=0, solve_ms=float("nan"), detail=str(exc))
         fallback = self._choose(p, outcome, shifted, nu_prev)
         if fallback:
             self.fallbacks[fallback] += 1
-        nu = np.clip(self.plan[0], self.nu_min, self.nu_max)
+        plan = self.plan
+        assert plan is not None  # _choose always sets one
+        nu = np.clip(plan[0], self.nu_min, self.nu_max)
         speed = math.hypot(nu[0], nu[1])
         if speed > speed_cap:
             nu = np.array([nu[0] * speed_cap / speed, nu[1] * speed_cap / speed, nu[2]])
@@ -296,7 +298,7 @@ class PlanKeeper:
             nu = nu_prev + np.clip(nu - nu_prev, -dv, dv)
         if not np.all(np.isfinite(nu)):  # never send a non-finite command
             nu = self.controlled_stop(np.nan_to_num(nu_prev))
-        return StepResult(nu=nu, plan=self.plan, outcome=outcome, fallback=fallback, params=p, warm=warm)
+        return StepResult(nu=nu, plan=plan, outcome=outcome, fallback=fallback, params=p, warm=warm)
 
     def _choose(self, p, outcome: SolveOutcome, shifted, nu_prev) -> str | None:
         """Set the plan from the outcome; return the fallback taken, if any."""
@@ -307,7 +309,7 @@ class PlanKeeper:
                 # a capped or unlucky solve can end far above its warm start: keep the better
                 try:
                     worse = self._judge(p, shifted) < self._judge(p, plan)
-                except Exception:  # the cost cannot be evaluated: the step has failed
+                except Exception:  # noqa: BLE001 - the cost cannot be evaluated: the step has failed
                     worse, usable = False, False
                 if worse:
                     plan, fallback = shifted, "kept_warm_start"
@@ -417,9 +419,9 @@ class Controller:
 
     def _replan_if_asked(self, snap: Snapshot) -> None:
         """A new map when the harbor changed; a new route when the supervisor asks for one."""
-        changed = snap.harbor is not None and snap.harbor is not self.map.harbor
-        if changed:
-            self.map = build_map(snap.harbor, self.scenario)
+        changed = False
+        if snap.harbor is not None and snap.harbor is not self.map.harbor:
+            self.map, changed = build_map(snap.harbor, self.scenario), True
         request: ReplanRequest | None = self.supervisor.replan_request(snap, changed)
         if request is None:
             return

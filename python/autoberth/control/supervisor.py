@@ -29,20 +29,19 @@ will be there when the boat gets there, and waits for it to pass (:meth:`Supervi
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Sequence
 
 import numpy as np
-from shapely.geometry import LineString
-
 import shapely
 import shapely.ops
+from shapely.geometry import LineString
 from shapely.geometry import Polygon as ShapelyPolygon
 
 from .. import geometry
-from ..planning.approach import DIRECT, Approach, ApproachPlan, turn_room
 from ..ocp import WEIGHT_NAMES, weights_vector
+from ..planning.approach import DIRECT, Approach, ApproachPlan, turn_room
 from ..planning.planner import PathTracker
 from ..scenario import Scenario, Traffic
 from ..sim.world import Snapshot
@@ -94,14 +93,14 @@ class Route:
         return self.kind != DIRECT
 
     @classmethod
-    def from_plan(cls, plan: ApproachPlan, scenario: Scenario) -> "Route":
+    def from_plan(cls, plan: ApproachPlan, scenario: Scenario) -> Route:
         if plan.approach.kind == DIRECT:
             return cls.from_path(plan.path, scenario)
         return cls(path=np.asarray(plan.path, float), tracker=PathTracker(plan.path),
                    astern=plan.approach.kind == "stern", s_stage=plan.s_stage, approach=plan.approach)
 
     @classmethod
-    def from_path(cls, path, scenario: Scenario) -> "Route":
+    def from_path(cls, path, scenario: Scenario) -> Route:
         """The direct route along ``path`` (no approach planned)."""
         v = scenario.vessel
         path = np.asarray(path, float)
@@ -117,7 +116,7 @@ class Route:
             s_stage = max(tracker.length - float(np.sum(legs[-2:])) - v.length, 0.0)
         return cls(path=path, tracker=tracker, astern=astern, s_stage=s_stage)
 
-    def leg_only(self, xy) -> "Route":
+    def leg_only(self, xy) -> Route:
         """The same approach, from ``xy`` straight along its leg (a re-plan once staged)."""
         path = np.array([np.asarray(xy, float)[:2], self.path[-1]])
         return Route(path=path, tracker=PathTracker(path), astern=self.astern, s_stage=0.0,
@@ -175,6 +174,13 @@ class Supervisor:
     STAGE_ZONE = 3.0  # m before the staging point where the boat stops to turn
     POINT_ZONE = 2.0  # m before the berth where every stage is pulled towards it
     PIVOT_TOLERANCE = 0.75  # m from the staging point within which the turn there may begin
+    # state that starts as None (in __init__, _set_route or targets)
+    _deferred: tuple[float, str] | None  # (when, why) a turn back last had no room
+    _blocked_since: float | None
+    _giving_way: str | None  # the vessel given way to
+    _keeping_clear: str | None  # the vessel moved over for
+    _best_t: float | None  # when the progress was last best
+    _point: np.ndarray | None  # the point this step pulls towards (Targets.point)
 
     def __init__(self, scenario: Scenario, config, route: Route, vessel_axes=None):
         if config.give_way and vessel_axes is None:
@@ -222,7 +228,7 @@ class Supervisor:
             free = route_maps(harbor, self.scenario.vessel)[-1].free
             shapely.prepare(free)
             return free
-        except Exception:
+        except Exception:  # noqa: BLE001 - no map (a hand-built harbor the planner rejects): aim along the path
             return None
 
     def _in_force(self, snap: Snapshot) -> None:
@@ -565,14 +571,17 @@ class Supervisor:
     def _hold_targets(self, eta):
         """Stop and keep station where the hold began."""
         hp = self._hold_pose
+        assert hp is not None  # only while holding
         return (np.array([hp[0], hp[1], eta[2] + wrap(hp[2] - eta[2])]), np.zeros(3),
                 self._weights())
 
     def _turn_targets(self, eta):
         """Stop where the turn began and turn, aiming 90 degrees ahead of the bow (so that the
         turn ends before it overshoots)."""
-        psi_f = eta[2] + self._turn.direction * math.pi / 2
-        return np.array([*self._turn.spot, psi_f]), np.zeros(3), self._weights()
+        turn = self._turn
+        assert turn is not None  # only in a turn back
+        psi_f = eta[2] + turn.direction * math.pi / 2
+        return np.array([*turn.spot, psi_f]), np.zeros(3), self._weights()
 
     def _weights(self, **changes: float) -> np.ndarray:
         w = dict(zip(WEIGHT_NAMES, self.base_weights))
@@ -653,8 +662,8 @@ class Supervisor:
         leg's direction of travel, slowing to zero at the berth.
         """
         v, ap, tr = self.scenario.vessel, self.route.approach, self.route.tracker
+        assert ap is not None  # only on a route with a planned approach
         goal = np.asarray(self.scenario.goal.pose, float)
-        w_full = self.base_weights[WEIGHT_NAMES.index("terminal_psi")]
         if not self.staged:
             err = float(np.hypot(*(eta[:2] - ap.staging[:2])))
             if err < 1.5 and abs(wrap(eta[2] - goal[2])) < math.radians(15):
@@ -693,6 +702,7 @@ class Supervisor:
         """At the staging point: stop there and turn the checked way round, by at most 90
         degrees of target at a time."""
         ap, goal = self.route.approach, self.scenario.goal.pose
+        assert ap is not None  # only on a route with a planned approach
         left = wrap(goal[2] - eta[2])
         if ap.turn != 0 and np.sign(left) != np.sign(ap.turn) and abs(left) > math.radians(30):
             left += math.copysign(2 * math.pi, ap.turn)
@@ -707,6 +717,7 @@ class Supervisor:
     def _on_leg(self, eta):
         """Targets on the approach leg (see :meth:`_leg_targets`)."""
         v, ap, tr = self.scenario.vessel, self.route.approach, self.route.tracker
+        assert ap is not None  # only on a route with a planned approach
         goal = np.asarray(self.scenario.goal.pose, float)
         remaining = tr.remaining(self.s)
         speed = abs(v.surge[0]) if ap.kind == "stern" else v.cruise_speed
@@ -902,8 +913,9 @@ class _SpeedCaps:
     bounds only the speed of closing on each obstacle (the last command's velocity over ground
     towards the obstacle's nearest point; at rest every direction counts as towards it), and
     the ``slow_zone_along`` curve the whole speed. At the staging point (the last stretch to it
-    and the turn there) and in a turn back the slow zone bounds the whole speed: a turning hull swings its ends towards what is beside it, and
-    a lagging boat whose commands reverse there overshoots every way.
+    and the turn there) and in a turn back the slow zone bounds the whole speed: a turning hull
+    swings its ends towards what is beside it, and a lagging boat whose commands reverse there
+    overshoots every way.
     """
 
     def __init__(self, scenario: Scenario, config):

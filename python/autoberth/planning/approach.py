@@ -31,9 +31,9 @@ berth (the last resort), so a cramped berth is still tried.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Sequence
 
 import numpy as np
 import shapely
@@ -41,8 +41,8 @@ from shapely.geometry import Point
 from shapely.geometry import Polygon as ShapelyPolygon
 
 from .. import geometry
-from . import planner
 from ..scenario import Harbor, Scenario
+from . import planner
 
 __all__ = ["Approach", "ApproachPlan", "KINDS", "berth_requirements", "plan_approach", "route_maps", "turn_room"]
 

@@ -155,6 +155,7 @@ class Thruster:
 
     def __init__(self, vessel: VesselModel):
         b = vessel.bow_thruster
+        assert b is not None  # built only for a vessel that has one (Boat)
         self.x, self.max, self.tc = b.x, b.max_thrust, b.time_constant
         self.reset()
 
@@ -321,7 +322,9 @@ class Boat:
         self.state = (0.0,) * 6
 
     def reset(self, eta, nu=(0.0, 0.0, 0.0)) -> None:
-        self.state = tuple(float(x) for x in (*eta, *nu))
+        x, y, psi = map(float, eta)
+        u, v, r = map(float, nu)
+        self.state = (x, y, psi, u, v, r)
         self.t = 0.0
         for d in self.drives:
             d.reset()

@@ -28,7 +28,8 @@ integrate either.
 
 :class:`Rig` is independent of any bus: ``setpoint(sp, eta)`` when a setpoint arrives,
 ``tick(eta, nu, h)`` every 1 / rate s -> the demand; ``saturated(achievable, actual)`` tells it
-what the allocation could give and what the actuators give now. The rig reads the boat's true pose and velocity (its own navigation).
+what the allocation could give and what the actuators give now. The rig reads the boat's true
+pose and velocity (its own navigation).
 """
 from __future__ import annotations
 
@@ -74,6 +75,9 @@ class TrackingStats:
 
 class Rig:
     """PI velocity tracking with model feed-forward and a proportional pose loop."""
+
+    nu0: tuple[float, ...]  # the setpoint's velocities at the period's start and end
+    nu1: tuple[float, ...]
 
     def __init__(self, vessel: VesselModel, period: float):
         self.hull = Hull(vessel)

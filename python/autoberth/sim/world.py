@@ -67,6 +67,7 @@ class World:
 
     def _apply(self, ev: Event) -> str:
         if ev.kind == "add_obstacle":
+            assert ev.polygon is not None  # Event checks it for add_obstacle
             self._obstacles.append((ev.name, ev.polygon))
             self._bump()
             return f"obstacle {ev.name or len(self._obstacles) - 1!s} appears"
@@ -75,9 +76,10 @@ class World:
             self._obstacles = [(n, p) for n, p in self._obstacles if n != ev.name]
             self._bump()
             return f"obstacle {ev.name} removed" if len(self._obstacles) < before else f"{ev.name} was not there"
+        assert ev.vessel is not None  # the rest are traffic events, on a vessel
         t0, p0, v = self._vessels[ev.vessel]
         pos = p0 + (ev.at - t0) * np.asarray(v.velocity, float)
-        new = replace(v, velocity=tuple(ev.velocity) if ev.velocity is not None else v.velocity,
+        new = replace(v, velocity=(ev.velocity[0], ev.velocity[1]) if ev.velocity is not None else v.velocity,
                       heading=ev.heading if ev.heading is not None else v.heading)
         self._vessels[ev.vessel] = (ev.at, pos, new)
         label = v.name or f"vessel {ev.vessel}"
