@@ -83,7 +83,9 @@ import shlex
 import subprocess
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import casadi as cs
 import numpy as np
@@ -117,7 +119,7 @@ def _fatrop_status(stats: dict) -> Status:
     # ip_algorithm.hpp): 0 Success, 1 MaxIterExceeded, 2 StopAtAcceptablePoint,
     # 3 LocalInfeasibility, 4 LineSearchFailed, 5 ErrorInStepComputation, 6 Unknown; -1 is an
     # exception inside fatrop.
-    flag = stats.get("return_status")
+    flag = stats.get("return_status", -1)
     if stats.get("success") or flag in (0, 2):
         return Status.CONVERGED
     return {1: Status.MAX_ITERATIONS, 3: Status.INFEASIBLE}.get(flag, Status.ERROR)
@@ -207,6 +209,7 @@ class _CasadiBaseline:
     """Shared input checks, judging and timing."""
 
     name = "casadi"
+    description: str  # one line, per baseline
 
     def __init__(self, sizes: Sizes | None):
         self.form = Formulation(Sizes() if sizes is None else sizes)
@@ -265,6 +268,9 @@ class _CasadiBaseline:
         cpu = (time.process_time() - c0) * 1000.0
         return res, wall, cpu
 
+    def solve(self, p: np.ndarray, nu_warm: np.ndarray) -> SolveOutcome:
+        raise NotImplementedError  # each baseline solves its own NLP
+
 
 class _WarmIpopt(_CasadiBaseline):
     """IPOPT with a dual warm start, for single and multiple shooting.
@@ -284,23 +290,27 @@ class _WarmIpopt(_CasadiBaseline):
     caller's MPC shift), kept as they are when it is the previous plan itself.
 
     ``tol`` 1e-6 (IPOPT's default is 1e-8) on the scaled KKT error: the three baselines then
-    agree on the cost to ~1e-12 relative here, and a tighter tol only adds iterations. The Hessian is exact: limited-memory takes 30-50x more
-    iterations on the squared-hinge terms.
+    agree on the cost to ~1e-12 relative here, and a tighter tol only adds iterations. The
+    Hessian is exact: limited-memory takes 30-50x more iterations on the squared-hinge terms.
     """
 
     stage_x = NU  # decision variables per stage, for shifting lam_x
     stage_g = 0  # constraints per stage, for shifting lam_g
+    # the last converged solve's multipliers and plan (None after reset: the next solve is cold)
+    _lam_x: np.ndarray | None
+    _lam_g: np.ndarray | None
+    _last_nu: np.ndarray | None
 
     def _make_ipopt(self, nlp: dict, *, tol: float, max_iter: int, mu_init: float, push: float,
                     dual_warm_start: bool, shift_duals: bool, ipopt: dict | None,
                     jit: bool = False) -> None:
         _check_options(self.name, tol=tol, max_iter=max_iter, mu_init=mu_init, push=push,
                        options=ipopt)
-        base = {"print_level": 0, "sb": "yes", "tol": tol, "max_iter": max_iter,
-                "mu_strategy": "adaptive", "hessian_approximation": "exact"}
+        base: dict[str, Any] = {"print_level": 0, "sb": "yes", "tol": tol, "max_iter": max_iter,
+                                "mu_strategy": "adaptive", "hessian_approximation": "exact"}
         base.update(ipopt or {})
-        common = {"expand": True, "print_time": False}
-        source = nlp
+        common: dict[str, Any] = {"expand": True, "print_time": False}
+        source: dict | str = nlp
         if jit:  # the same NLP's functions, compiled (see jit_library)
             lib, self.jit_info = jit_library("ipopt", nlp, {"ipopt": base})
             source, common = str(lib), {"print_time": False}
@@ -333,7 +343,7 @@ class _WarmIpopt(_CasadiBaseline):
 
     def _duals(self, nu_warm: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """The previous multipliers, aligned with the warm plan, or None for a cold solve."""
-        if self._warm is None or self._last_nu is None:
+        if self._warm is None or self._last_nu is None or self._lam_x is None or self._lam_g is None:
             return None
         prev = self._last_nu
         shifted = np.max(np.abs(nu_warm[:-1] - prev[1:])) < np.max(np.abs(nu_warm - prev))
@@ -350,7 +360,7 @@ class _WarmIpopt(_CasadiBaseline):
         """Solve with args (x0, bounds), warm duals when available; plan(x) -> (N, 3)."""
         duals = self._duals(nu_warm)
         solver = self._cold
-        if duals is not None:
+        if duals is not None and self._warm is not None:
             args = dict(args, lam_x0=duals[0], lam_g0=duals[1])
             solver = self._warm
         try:
@@ -442,7 +452,8 @@ class _Stagewise:
         p = cs.MX.sym("p", self.layout.size)
         xs = [cs.MX.sym(f"x{k}", NXB) for k in range(n + 1)]
         us = [cs.MX.sym(f"u{k}", NU) for k in range(n)]
-        w, g, f = [], [], 0
+        w, g = [], []
+        f: cs.MX | float = 0
         for k in range(n):
             x, u = xs[k], us[k]
             w += [x, u]
@@ -527,7 +538,7 @@ class FatropMultipleShooting(_CasadiBaseline):
         self.tx = _Stagewise(self.form)
         opts = {"print_level": 0, "tolerance": tol, "max_iter": max_iter, "mu_init": mu_init}
         opts.update(fatrop or {})
-        options = {"structure_detection": "auto", "equality": [True] * self.tx.n_g, "fatrop": opts}
+        options: dict[str, Any] = {"structure_detection": "auto", "equality": [True] * self.tx.n_g, "fatrop": opts}
         if jit:  # the same NLP's functions, compiled (see jit_library)
             lib, self.jit_info = jit_library("fatrop", self.tx.nlp(), options)
             t0 = time.perf_counter()
@@ -604,7 +615,7 @@ class SlotSized:
                       n_moving=_round_up(len(live["moving"]), full.n_moving),
                       n_boundary=_round_up(len(live["boundary"]), full.n_boundary))
         lay = ParamLayout(small)
-        blocks = {k: v for k, v in parts.items() if k not in live}
+        blocks: dict[str, Any] = {k: v for k, v in parts.items() if k not in live}  # pack's keywords
         for name, rows in live.items():
             block = lay.empty(name)
             block[: len(rows)] = rows
@@ -627,7 +638,7 @@ class SlotSized:
         sizes, small = self.compact(p)
         solver = self.for_size(sizes)
         last = self._last
-        if last is not None and last is not solver and hasattr(last, "_lam_x"):
+        if isinstance(last, _WarmIpopt) and isinstance(solver, _WarmIpopt) and last is not solver:
             solver._lam_x, solver._lam_g, solver._last_nu = last._lam_x, last._lam_g, last._last_nu
         self._last = solver
         # off rows contribute exactly zero, so the sized NLP's cost is the full layout's
@@ -638,13 +649,14 @@ class SlotSized:
         return {} if self._last is None else self._last.last_stats
 
 
-_FULL = {cls.name: cls for cls in (IpoptSingleShooting, IpoptMultipleShooting, FatropMultipleShooting)}
+_FULL: dict[str, type[_CasadiBaseline]] = {
+    cls.name: cls for cls in (IpoptSingleShooting, IpoptMultipleShooting, FatropMultipleShooting)}
 #: the baselines that also come compiled ("-jit"): sized, their functions compiled to C
-_JIT = {"ipopt-ms-jit": IpoptMultipleShooting, "fatrop-jit": FatropMultipleShooting}
+_JIT: dict[str, type[_CasadiBaseline]] = {"ipopt-ms-jit": IpoptMultipleShooting, "fatrop-jit": FatropMultipleShooting}
 #: name -> factory(sizes, **options): each baseline at its best (sized to the live slots), the
 #: same on the full layout ("-full"), for the comparison with and without dead slots, and the
 #: sized multiple-shooting ones with their functions compiled ("-jit")
-BASELINES = {
+BASELINES: dict[str, Callable[..., _CasadiBaseline | SlotSized]] = {
     **{name: (lambda sizes=None, _c=cls, **o: SlotSized(_c, sizes, **o)) for name, cls in _FULL.items()},
     **{f"{name}-full": cls for name, cls in _FULL.items()},
     **{name: (lambda sizes=None, _c=cls, **o: SlotSized(_c, sizes, jit=True, **o))
