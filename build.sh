@@ -85,6 +85,7 @@ case "${1:-}" in
     ;;
   test)
     setup
+    VENV="$VENV" tools/lint.sh  # ruff, mypy and stubtest of _solver.pyi: any finding fails the run
     shift || true
     set +e
     # -p no:cacheprovider: no .pytest_cache in the checkout (conftest keeps the other caches out)
