@@ -292,13 +292,7 @@ class Supervisor:
         mode = self.mode
         surge_max = math.inf
         if s_stop is not None and mode in (Mode.TRANSIT, Mode.STAGING):
-            # stop short of the crossing vessel's zone: the target no farther, the reference and
-            # the surge ahead braking to it (backing and crabbing stay free: the boat may dodge)
-            tr = self.route.tracker
-            if tr.project(eta_f[:2], s_hint=self.s) > s_stop:
-                eta_f = np.array([*tr.point_at(s_stop), eta_f[2]])
-            surge_max = math.sqrt(2.0 * 0.5 * self.config.stop_decel[0] * max(s_stop - self.s, 0.0))
-            nu_ref = np.array([float(np.clip(nu_ref[0], -surge_max, surge_max)), nu_ref[1], nu_ref[2]])
+            eta_f, nu_ref, surge_max = self._stop_short(eta_f, nu_ref, s_stop)
         lane, eta_f = self._lane(snap, mode, eta_f)
         # waiting for a crossing vessel to pass is not being stuck
         self._yielding = surge_max < self.scenario.vessel.cruise_speed
@@ -314,6 +308,18 @@ class Supervisor:
         return Targets(mode=mode, eta_f=eta_f, nu_ref=nu_ref, weights=weights, route=self.route,
                        s=self.s, speed_cap=cap, point=self._point, surge_max=surge_max,
                        lane_offset=lane)
+
+    def _stop_short(self, eta_f: np.ndarray, nu_ref: np.ndarray,
+                    s_stop: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """Stop short of a crossing vessel's zone at arc length ``s_stop``: the target no farther,
+        the reference and the surge ahead braking to it (backing and crabbing stay free: the boat
+        may dodge). Returns the target, the reference and the surge bound (m/s)."""
+        tr = self.route.tracker
+        if tr.project(eta_f[:2], s_hint=self.s) > s_stop:
+            eta_f = np.array([*tr.point_at(s_stop), eta_f[2]])
+        surge_max = math.sqrt(2.0 * 0.5 * self.config.stop_decel[0] * max(s_stop - self.s, 0.0))
+        nu_ref = np.array([float(np.clip(nu_ref[0], -surge_max, surge_max)), nu_ref[1], nu_ref[2]])
+        return eta_f, nu_ref, surge_max
 
     def speed_cap(self, snap: Snapshot) -> float:
         """m/s: the bound on |u|, |v| and their norm at ``snap`` (see :class:`_SpeedCaps`)."""
