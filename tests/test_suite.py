@@ -249,7 +249,7 @@ def test_a_run_that_raises_or_does_not_dock_is_a_failed_row(local_suite):
     rows = {r["run"]: r for r in result.rows}
     enclosed = rows["enclosed"]
     assert enclosed["status"] == "failed" and enclosed["reason"] == "error"
-    assert enclosed["failure"].startswith("PlanningError: ") and "path" in enclosed["failure"]
+    assert enclosed["failure"].startswith("PlanningError: ") and "enclosed" in enclosed["failure"]
     assert "\n" not in enclosed["failure"] and enclosed["score"] == 0.0
     assert not (out / "runs" / "enclosed" / "run.png").exists()
     short = rows["short"]
@@ -388,8 +388,10 @@ def test_the_command_warns_about_a_broken_file_and_runs_the_others(tmp_path):
     r = autoberth("suite", str(tmp_path / "in"), "--workers", "1", "--out", str(tmp_path / "o"))
     assert r.returncode == 0, r.stderr
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("autoberth: warning: skipped ")
+    # the warning, then one progress line per run (stderr is a pipe here)
+    assert len(lines) == 2 and lines[0].startswith("autoberth: warning: skipped ")
     assert "broken.toml: invalid TOML" in lines[0]
+    assert lines[1].startswith("[1/1] small: docked in ")
     assert r.stdout.startswith("suite: 1 run, 1 docked without contact (100.0 %), 0 failed")
     with open(tmp_path / "o" / "suite.csv", newline="") as f:
         rows = list(csv.DictReader(f))
@@ -532,3 +534,54 @@ def test_a_click_on_a_header_sorts_the_table(local_suite, chromium, tmp_path):
     assert scores == sorted(scores, reverse=True) and len(scores) == len(result.rows)
     assert scores[0] == pytest.approx(max(r["score"] for r in result.rows), abs=1e-3)
     assert np.isfinite(scores).all()
+
+
+_MEASURE = """<script>
+(function () {
+  var table = document.getElementById("runs");
+  var box = table.parentElement;
+  var r = function (el) { var b = el.getBoundingClientRect(); return [b.left, b.right]; };
+  var fail = table.querySelector('th[data-key="failure"]');
+  var cells = Array.prototype.map.call(table.tBodies[0].rows, function (row) {
+    return r(row.cells[fail ? fail.cellIndex : 0]); });
+  document.body.setAttribute("data-measure", JSON.stringify({
+    viewport: document.documentElement.clientWidth,
+    page: document.documentElement.scrollWidth,
+    box: r(box), boxScrolls: getComputedStyle(box).overflowX,
+    failure: fail ? r(fail) : null, failureCells: cells}));
+})();
+</script></body>"""
+
+
+def _measure(exe, tmp_path, report: str, name: str) -> dict:
+    page = tmp_path / name
+    page.write_text(report.replace("</body>", _MEASURE))
+    r = _chromium(exe, tmp_path, "--window-size=1280,900", "--dump-dom", page.as_uri())
+    found = re.search(r'data-measure="([^"]*)"', r.stdout)
+    assert found, "the measuring script did not run"
+    return json.loads(html.unescape(found.group(1)))
+
+
+def test_the_runs_table_fits_1280_px_with_the_failure_column_in_view(local_suite, chromium, tmp_path):
+    """At 1280 px the page never scrolls sideways: the table fits, or scrolls inside its own box;
+    either way the failure column is in view without scrolling, also with long names, paths and
+    failures."""
+    from autoberth.suite.report import render_report
+
+    result, out = local_suite
+    long = dict(next(r for r in result.rows if r["run"] == "short"),
+                run="a-rather-long-scenario-name-from-a-generated-marina-r12",
+                source="/" + "/".join(["a-deeply-nested-folder-of-generated-harbors"] * 4) + "/x.toml",
+                failure="PlanningError: " + "no approach into the berth clears the moored boat " * 6)
+    for name, report in (("real.html", (out / "report.html").read_text()),
+                         ("long.html", render_report([*result.rows, long], result.summary, out))):
+        m = _measure(chromium, tmp_path, report, name)
+        assert 1200 <= m["viewport"] <= 1280, m  # 1280 less a scroll bar, if any
+        assert m["page"] <= m["viewport"], f"{name}: the page scrolls sideways: {m}"
+        left, right = m["box"]
+        assert 0 <= left and right <= m["viewport"], f"{name}: the table's box is wider than the window: {m}"
+        assert m["failure"] is not None, f"{name}: the table has no failure column"
+        visible = min(right, m["viewport"])
+        assert left <= m["failure"][0] and m["failure"][1] <= visible, f"{name}: failure column out of view: {m}"
+        for cell in m["failureCells"]:
+            assert left <= cell[0] and cell[1] <= visible, f"{name}: a failure cell out of view: {m}"

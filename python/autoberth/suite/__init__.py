@@ -32,7 +32,8 @@ among the loaded scenarios) draws from ``numpy.random.default_rng([S, i, k])``: 
 the boundary's bounding box and a uniform heading, until the pose is valid: the scenario is
 rebuilt with ``dataclasses.replace(scenario, start=...)``, whose own validation rejects a hull
 outside the boundary, closer than ``safety_margin`` to an obstacle or to a traffic vessel at
-t = 0 (``FieldError``), and the hull must also keep ``safety_margin`` from the boundary. Rejected
+t = 0 (``FieldError``), and the hull must also keep ``safety_margin`` from the boundary and from
+every obstacle that an ``add_obstacle`` event adds later (it would appear on the boat). Rejected
 draws are simply followed by the next draw of the same generator, so the variants depend on
 (S, i, k) only: not on the worker count or the order runs finish in. A variant whose planned
 route is longer than the scenario's own gets the goal's ``time_limit`` scaled by the ratio of the
@@ -45,7 +46,16 @@ from its own generator ``default_rng([S, i, k, 1])`` (so its start pose is the k
 suite's): a wind of U(0, ``WIND_MAX``) m/s from a uniform direction with NORSOK gusts, and a
 uniform current of U(0, ``CURRENT_MAX``) m/s towards a uniform direction, ``environment.seed``
 drawn too. The file's own run keeps the file's ``[environment]``. The kinematic plant has no
-wind or current: its variants are calm (``simulate`` refuses an environment on it).
+wind or current: its variants run calm (the file's ``[environment]`` is left out of them, and the
+``weather`` column says so: :data:`CALM_ON_KINEMATIC`), while the file's own run on it keeps the
+file's weather and is refused as ``autoberth dock --plant kinematic`` refuses it. The ``weather``
+column is ``calm``, ``file`` (the file's wind or current), ``random`` or that note.
+
+Progress
+--------
+``progress=True`` (the command line's default) shows a rich progress bar when stderr is a
+terminal; otherwise it prints one line per finished run to stderr, in the order runs finish:
+``[3/12] small-r2: docked in 93.2 s`` or ``[4/12] short: failed: not docked: time limit``.
 
 Score
 -----
@@ -95,6 +105,7 @@ from ..solvers import Solver
 from .report import SUMMARY_LABELS, format_value, write_report
 
 __all__ = [
+    "CALM_ON_KINEMATIC",
     "COLUMNS",
     "HARD_KILL_GRACE_S",
     "SCORE_WEIGHTS",
@@ -105,6 +116,7 @@ __all__ = [
     "collect",
     "connect",
     "make_tasks",
+    "progress_line",
     "random_variants",
     "run_one",
     "run_suite",
@@ -123,6 +135,8 @@ CURRENT_MAX = 0.3  # m/s
 PLANTS = ("kinematic", "dynamic", "can")
 SCORE_WEIGHTS = {"position": 0.4, "heading": 0.2, "time": 0.2, "clearance": 0.2}
 SCORE_CLEARANCE_M = 1.0  # clearance that earns the whole clearance term
+#: The ``weather`` of a kinematic run whose file has wind or current: it ran calm.
+CALM_ON_KINEMATIC = "calm: the file's wind and current left out (the kinematic plant has none)"
 
 # The modes and fallbacks of metrics.json, flattened into fixed columns.
 _MODES = tuple(mode.value for mode in Mode)
@@ -135,7 +149,7 @@ _FALLBACKS = ("kept_warm_start", "shifted_plan", "controlled_stop")
 COLUMNS = (
     "run", "source", "seed", "variant", "status", "failure",
     "start_x", "start_y", "start_heading_deg",
-    "wind_speed_mps", "wind_from_deg", "current_mps", "current_to_deg",
+    "wind_speed_mps", "wind_from_deg", "current_mps", "current_to_deg", "weather",
     # metrics.json, flattened (contract keys first, as there)
     "scenario", "solver", "plant", "docked", "collision",
     "final_position_error_m", "final_heading_error_deg", "time_to_dock_s", "min_clearance_m",
@@ -216,11 +230,17 @@ def collect(paths: Iterable[str | Path]) -> tuple[list[Scenario], list[tuple[str
     return scenarios, errors
 
 
-def _hull_keeps_margin_from_boundary(sc: Scenario) -> bool:
+def _start_keeps_margin(sc: Scenario) -> bool:
+    """The hull at the start ``safety_margin`` from the boundary and from every obstacle that an
+    event adds later (the scenario's own validation covers the chart's obstacles and the traffic
+    at t = 0)."""
     from .. import geometry
+    from .berths import event_obstacle_clearance
 
     hull = geometry.hull_polygon(sc.start, sc.vessel.length, sc.vessel.beam)
-    return geometry.boundary_clearance(hull, sc.harbor.boundary) >= sc.harbor.safety_margin
+    m = sc.harbor.safety_margin
+    return (geometry.boundary_clearance(hull, sc.harbor.boundary) >= m
+            and event_obstacle_clearance(sc, hull) >= m)
 
 
 def random_weather(seed: int, index: int, k: int) -> Environment:
@@ -260,7 +280,7 @@ def random_variants(scenario: Scenario, index: int, count: int, seed: int,
                 variant = replace(scenario, name=f"{scenario.name}-r{k}", start=(float(x), float(y), float(psi)))
             except (FieldError, ValueError):
                 continue
-            if _hull_keeps_margin_from_boundary(variant):
+            if _start_keeps_margin(variant):
                 if weather:
                     variant = replace(variant, environment=random_weather(seed, index, k))
                 out.append(_scaled_time_limit(scenario, variant))
@@ -307,6 +327,21 @@ class Task:
     solver: str | Solver = "panoc"  # a solver name, or a (picklable) solver object
     timeout: float = DEFAULT_TIMEOUT_S
     plant: str = "kinematic"  # one of PLANTS
+    weather: str = ""  # the weather column (:func:`_weather_of`); "": "calm" or "file"
+
+
+def _windy(env: Environment | None) -> bool:
+    return env is not None and not env.calm
+
+
+def _weather_of(variant: Scenario, k: int, plant: str, file_env: Environment | None) -> str:
+    """The ``weather`` column of variant ``k`` (0: the file's own run) of a file whose
+    environment is ``file_env``."""
+    if _windy(variant.environment):
+        return "random" if k and plant != "kinematic" else "file"
+    if k and plant == "kinematic" and _windy(file_env):
+        return CALM_ON_KINEMATIC
+    return "calm"
 
 
 def _folder_name(name: str) -> str:
@@ -330,6 +365,9 @@ def make_tasks(scenarios: Sequence[Scenario], out: str | Path, *, random: int = 
     taken: set[str] = set()
     for i, sc in enumerate(scenarios):
         variants = random_variants(sc, i, random, seed, weather=weather) if random else []
+        if not weather:  # the kinematic plant: the variants run calm (the module docstring)
+            variants = [replace(v, environment=None) if v.environment is not None else v
+                        for v in variants]
         for k, variant in enumerate([sc, *variants]):
             name, n = _folder_name(variant.name), 2
             while name in taken:
@@ -337,7 +375,8 @@ def make_tasks(scenarios: Sequence[Scenario], out: str | Path, *, random: int = 
             taken.add(name)
             tasks.append(Task(index=len(tasks), run=name, source=str(sc.source), scenario=variant,
                               variant=k, seed=int(seed) if k else None, out_dir=str(runs / name),
-                              solver=solver, timeout=float(timeout), plant=plant))
+                              solver=solver, timeout=float(timeout), plant=plant,
+                              weather=_weather_of(variant, k, plant, sc.environment)))
     return tasks
 
 
@@ -352,7 +391,8 @@ def _base_row(task: Task) -> dict:
             "start_heading_deg": math.degrees(float(psi)),
             "scenario": str(task.scenario.name),
             "solver": task.solver if isinstance(task.solver, str) else getattr(task.solver, "name", "?"),
-            "plant": task.plant, **_weather_columns(task.scenario.environment)}
+            "plant": task.plant, **_weather_columns(task.scenario.environment),
+            "weather": task.weather or ("file" if _windy(task.scenario.environment) else "calm")}
 
 
 def _weather_columns(env: Environment | None) -> dict:
@@ -640,23 +680,45 @@ def _run_dask(tasks: Sequence[Task], client, on_row: Callable[[Task, dict], None
         on_row(task, row)
 
 
+def _is_terminal(stream) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):  # no isatty, or a closed stream
+        return False
+
+
+def progress_line(done: int, total: int, run: str, row: dict) -> str:
+    """The progress line of a finished run where stderr is not a terminal:
+    ``[3/12] small-r2: docked in 93.2 s`` or ``[4/12] short: failed: not docked: time limit``."""
+    if row.get("status") == "ok" and row.get("time_to_dock_s") is not None:
+        what = f"docked in {float(row['time_to_dock_s']):.1f} s"
+    else:
+        what = f"{row.get('status') or 'failed'}: {_one_line(row.get('failure') or row.get('reason') or '?')}"
+    return f"[{done}/{total}] {run}: {what}"
+
+
 def run_tasks(tasks: Sequence[Task], *, workers: int | None = None, client=None,
               progress: bool = False) -> list[dict]:
     """Run every task, locally (``workers`` processes, default the CPU count) or on the Dask
-    ``client``; return the rows in task order. ``progress``: a rich progress bar on stderr
-    (only when stderr is a terminal)."""
+    ``client``; return the rows in task order. ``progress``: a rich progress bar on stderr when
+    it is a terminal, else one line per finished run (:func:`progress_line`)."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     rows: list[dict | None] = [None] * len(tasks)
     position = {t.index: i for i, t in enumerate(tasks)}
+    live = progress and _is_terminal(sys.stderr)
+    done = 0
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TextColumn("runs"), TimeElapsedColumn(), transient=True,
-                  disable=not (progress and sys.stderr.isatty())) as bar:
+                  TextColumn("runs"), TimeElapsedColumn(), transient=True, disable=not live) as bar:
         bar_task = bar.add_task("suite", total=len(tasks))
 
         def on_row(task: Task, row: dict) -> None:
+            nonlocal done
             rows[position[task.index]] = row
+            done += 1
             bar.update(bar_task, advance=1, description=f"suite: {task.run} {row['status']}")
+            if progress and not live:
+                print(progress_line(done, len(tasks), task.run, row), file=sys.stderr, flush=True)
 
         if not tasks:
             return []

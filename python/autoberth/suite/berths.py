@@ -5,7 +5,9 @@ hull, in both headings, ``offset`` m off the face (hull side to face), and keeps
 are valid scenario goals (hull inside the boundary and ``safety_margin`` from every obstacle).
 Only the part of a face in the water counts: a finger pier drawn across the shore line gets its
 berth centred on the wet part of its face (which must be a hull long), not on the whole edge.
-``random_starts`` draws start poses in free water with a random heading, seeded.
+``random_starts`` draws start poses in free water with a random heading, seeded: the hull keeps
+``clearance`` from the boundary, every obstacle, every obstacle that an ``add_obstacle`` event adds
+later (``event_obstacle_clearance``) and every traffic vessel at t = 0.
 ``variants`` combines them into scenarios.
 """
 from __future__ import annotations
@@ -21,7 +23,7 @@ from shapely.geometry import Polygon as ShapelyPolygon
 from .. import geometry
 from ..scenario import FieldError, Goal, Scenario
 
-__all__ = ["Berth", "pier_berths", "random_starts", "variants"]
+__all__ = ["Berth", "event_obstacle_clearance", "pier_berths", "random_starts", "variants"]
 
 
 @dataclass(frozen=True)
@@ -85,13 +87,27 @@ def _valid_goal(scenario: Scenario, pose) -> bool:
     return True
 
 
+def event_obstacle_clearance(scenario: Scenario, hull) -> float:
+    """Smallest signed distance (``geometry.signed_distance``) from ``hull`` to an obstacle that
+    an ``add_obstacle`` event of ``scenario`` adds during the run; ``inf`` if none does.
+
+    A start must keep clear of these too: the boat would be hit where it waits (the obstacle
+    appears on top of it) or boxed in before it has moved."""
+    gaps = [geometry.signed_distance(hull, ShapelyPolygon(e.polygon)) for e in scenario.events
+            if e.kind == "add_obstacle" and e.polygon is not None]
+    return min(gaps, default=math.inf)
+
+
 def random_starts(scenario: Scenario, n: int, seed: int, clearance: float = 3.0,
                   tries: int = 10000) -> list[tuple[float, float, float]]:
-    """``n`` start poses in free water (hull ``clearance`` m from everything), random heading."""
+    """``n`` start poses in free water, random heading: the hull ``clearance`` m from the
+    boundary, every obstacle, every obstacle an event adds later and every traffic vessel at
+    t = 0."""
     rng = np.random.default_rng(seed)
     v, harbor = scenario.vessel, scenario.harbor
     box = np.asarray(harbor.boundary, float)
     lo, hi = box.min(axis=0), box.max(axis=0)
+    vessels = [geometry.traffic_ellipse(tr, 0.0) for tr in scenario.traffic]
     out: list[tuple[float, float, float]] = []
     for _ in range(tries):
         if len(out) == n:
@@ -99,7 +115,8 @@ def random_starts(scenario: Scenario, n: int, seed: int, clearance: float = 3.0,
         pose = (float(rng.uniform(lo[0], hi[0])), float(rng.uniform(lo[1], hi[1])),
                 float(rng.uniform(-math.pi, math.pi)))
         hull = geometry.hull_polygon(pose, v.length, v.beam)
-        if geometry.clearance(hull, harbor) < clearance:
+        if (geometry.clearance(hull, harbor, vessels) < clearance
+                or event_obstacle_clearance(scenario, hull) < clearance):
             continue
         try:
             out.append(replace(scenario, start=pose).start)

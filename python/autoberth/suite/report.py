@@ -3,8 +3,10 @@
 One self-contained file: inline CSS and a few lines of plain JavaScript (click a column header to
 sort the table, again to reverse), no external resource and no network, so it opens from
 ``file://`` with no server. Each run's name links to its picture ``runs/<run>/run.png`` (a path
-relative to the report); every run that failed or did not dock has its own section below the
-table with its reason and, when the run got as far as drawing one, its picture inline.
+relative to the report). The table of runs fits a window 1280 px wide, or scrolls inside its own
+box (never the page sideways), with the failure column third, in view. Every run that failed or
+did not dock has its own section below the table with its reason and, when the run got as far as
+drawing one, its picture inline.
 """
 from __future__ import annotations
 
@@ -59,6 +61,7 @@ def format_value(key: str, value) -> str:
 REPORT_COLUMNS = (
     ("run", "run"),
     ("status", "status"),
+    ("failure", "failure"),
     ("reason", "reason"),
     ("time_to_dock_s", "time s"),
     ("final_position_error_m", "pos err m"),
@@ -82,8 +85,14 @@ h1 { font-size: 1.5em; } h2 { font-size: 1.2em; margin-top: 1.5em; }
 table { border-collapse: collapse; font-size: 13px; }
 th, td { border: 1px solid #ccc; padding: 3px 6px; text-align: right; }
 td.text, th.text { text-align: left; }
-td:first-child { white-space: nowrap; }
-thead th { background: #e8eef4; cursor: pointer; user-select: none; position: sticky; top: 0; }
+.table-box { max-width: 100%; max-height: 85vh; overflow: auto; border: 1px solid #ccc; }
+.table-box table { width: 100%; }
+#runs th, #runs td { padding: 3px 4px; }
+#runs th { font-weight: 600; vertical-align: bottom; }
+#runs td:first-child { min-width: 6em; max-width: 16em; overflow-wrap: anywhere; }
+#runs td.failure { min-width: 11em; max-width: 24em; overflow-wrap: anywhere; }
+#runs td.source { max-width: 8em; white-space: nowrap; overflow: hidden; text-overflow: ellipsis; }
+thead th { background: #e8eef4; cursor: pointer; user-select: none; position: sticky; top: 0; z-index: 1; }
 thead th[aria-sort="ascending"]::after { content: " \\25B2"; }
 thead th[aria-sort="descending"]::after { content: " \\25BC"; }
 tr.failed td { background: #fde8e8; } tr.error td { background: #fff3cd; }
@@ -144,11 +153,15 @@ def _cell(key: str, row: dict, out: Path) -> str:
     else:
         sort_key = "" if value is None else str(value)
     text = _esc(format_value(key, value))
+    title = ""
     if key == "run" and (pic := _picture(out, str(value))):
         text = f'<a href="{_esc(pic)}">{text}</a>'
-    classes = [c for c in ("text" if not numeric else "", key if key == "status" else "") if c]
+    elif key == "source" and value:  # the file's name; its whole path on hover (and in suite.csv)
+        text, title = _esc(Path(str(value)).name), f' title="{_esc(value)}"'
+    classes = [c for c in ("text" if not numeric else "",
+                           key if key in ("status", "failure", "source") else "") if c]
     cls = f' class="{" ".join(classes)}"' if classes else ""
-    return f'<td{cls} data-v="{_esc(sort_key)}">{text}</td>'
+    return f'<td{cls}{title} data-v="{_esc(sort_key)}">{text}</td>'
 
 
 def _is_numeric_column(key: str, rows: Sequence[dict]) -> bool:
@@ -170,7 +183,8 @@ def render_report(rows: Sequence[dict], summary: dict, out: str | Path, title: s
     ]
     for key, label in SUMMARY_LABELS:
         parts.append(f"<tr><td>{_esc(label)}</td><td>{_esc(format_value(key, summary.get(key)) or '—')}</td></tr>")
-    parts += ["</tbody></table>", "<h2>Runs</h2>", '<table id="runs"><thead><tr>']
+    parts += ["</tbody></table>", "<h2>Runs</h2>",
+              '<div class="table-box" id="runs-box"><table id="runs"><thead><tr>']
     for key, label in REPORT_COLUMNS:
         numeric = _is_numeric_column(key, rows)
         cls = "" if numeric else ' class="text"'
@@ -180,7 +194,7 @@ def render_report(rows: Sequence[dict], summary: dict, out: str | Path, title: s
     for r in rows:
         parts.append(f'<tr class="{_esc(r.get("status", ""))}">'
                      + "".join(_cell(key, r, out) for key, _ in REPORT_COLUMNS) + "</tr>")
-    parts.append("</tbody></table>")
+    parts.append("</tbody></table></div>")
     failures = [r for r in rows if r.get("status") != "ok"]
     parts.append(f"<h2>Failures ({len(failures)})</h2>")
     if not failures:
