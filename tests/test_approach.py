@@ -199,3 +199,45 @@ def test_a_contact_between_two_rows_is_caught():
     for pose in (a, b):
         assert geometry.clearance(geometry.hull_polygon(pose, v.length, v.beam), sc.harbor) > 0
     assert swept_clearance(v, a, b, sc.harbor, (), 0.25) < 0
+
+
+# A start deep in a slip of beam + 2 m between two moored boats, the bow 1.5 m off the pier.
+SLIP_START = {
+    "name": "leave-slip",
+    "harbor": {"boundary": [[0, 0], [150, 0], [150, 90], [0, 90]],
+               "obstacles": [{"name": "pier", "vertices": [[30, 62], [120, 62], [120, 65], [30, 65]]},
+                             {"name": "boat-w1", "vertices": [[68.05, 49], [72.05, 49], [72.05, 61], [68.05, 61]]},
+                             {"name": "boat-e1", "vertices": [[77.95, 49], [81.95, 49], [81.95, 61], [77.95, 61]]}]},
+    "start": {"pose": [75.0, 54.25, 90.0]},
+    "goal": {"pose": [40.0, 20.0, 0.0]},
+}
+
+
+@pytest.mark.parametrize("approach", ["auto", "bow", "stern"])
+def test_a_start_no_route_can_leave_is_refused_as_the_start(approach):
+    """Whatever the kinds asked for, the refusal is about the start (not "no ... approach into
+    the berth"), quotes the exact padding's limit and names the nearest obstacles by name."""
+    sc = parse_scenario({**SLIP_START, "goal": {**SLIP_START["goal"], "approach": approach}}, "t.toml")
+    with pytest.raises(autoberth.PlanningError) as info:
+        plan_approach(sc, sc.harbor, route_maps(sc.harbor, sc.vessel), sc.start)
+    msg, exc = str(info.value), info.value
+    assert exc.about == "start" and exc.obstacles == (1, 2)
+    assert msg.startswith("the start (75, 54.25, 90°) is ") and "approach into the berth" not in msg
+    assert "more than the 6.7 m allowed" in msg
+    assert msg.endswith("the nearest obstacles are 1 (boat-w1) and 2 (boat-e1), 1.00 m from the hull at the start")
+
+
+def test_a_berth_refusal_without_a_named_obstacle_names_the_nearest():
+    """A refusal about the berth whose reason names no obstacle (a berth far from the free
+    water reachable from the start, in nobody's padding) gets the obstacle nearest its hull."""
+    from autoberth.planning import approach as ap
+
+    sc = parse_scenario(OPPOSED, "t.toml")
+    err = autoberth.PlanningError("no path from start (30.0, 105.0) to the berth (71.0, 55.0): the berth is "
+                                  "9.0 m from free water reachable from the start", about="berth",
+                                  detail="is 9.0 m from free water reachable from the start")
+    out = ap._berth_error(sc, sc.harbor, route_maps(sc.harbor, sc.vessel)[-1], np.array(sc.start), err)
+    assert str(out) == ("no approach into the berth (70.95, 55, 90°): no path from start (30.0, 105.0) to the "
+                        "berth (71.0, 55.0): the berth is 9.0 m from free water reachable from the start; the "
+                        "nearest obstacle is 0, 1.00 m from the hull at the berth")
+    assert out.about == "berth"

@@ -217,23 +217,73 @@ def plan_approach(scenario: Scenario, harbor: Harbor, pmap, start_eta,
             if plan is not None:
                 return plan
     goal = np.asarray(scenario.goal.pose, float)
+    start = np.asarray(start_eta, float)
+    problem = _start_problem(pmaps, start, goal)
+    if problem is not None:  # no route leaves the start, whatever the berth
+        raise planner.PlanningError(
+            f"the start {_pose(start)} {problem.detail}; {_nearest(scenario, harbor, pmaps[-1], start, 'the start')}",
+            about="start", detail=problem.detail, obstacles=problem.obstacles)
     if scenario.goal.approach != "auto" and not exclude:
         why = "; ".join(rejected[:3]) + ("; ..." if len(rejected) > 3 else "")
         raise planner.PlanningError(f"no {scenario.goal.approach} approach into the berth "
                                     f"{_pose(goal)}: {why or 'no candidate'}")
     # The last resort: the direct path to the berth (the MPC's circles find their own way in).
-    start = np.asarray(start_eta, float)
-    error = None
+    errors: list[planner.PlanningError] = []
     for m in reversed(pmaps):  # the exact map first: it leaves the most water
         try:
             path = planner.plan_path(m, start[:2], goal[:2])
             break
         except planner.PlanningError as exc:
-            error = exc
+            errors.append(exc)
     else:
-        raise planner.PlanningError(f"no approach into the berth {_pose(goal)}: {error}") from None
+        raise _berth_error(scenario, harbor, pmaps[-1], start, errors[0]) from None  # the exact map's
     return ApproachPlan(Approach(DIRECT, goal.copy(), np.array([1.0, 0.0, 0.0]), 0.0, 0.0),
                         path, _length(path), math.inf, tuple(rejected))
+
+
+def _start_problem(pmaps, start: np.ndarray, goal: np.ndarray) -> planner.PlanningError | None:
+    """The exact map's refusal of the start when every map refuses it (no route can leave it,
+    whatever the staging pose), else None."""
+    errors = []
+    for m in pmaps:
+        try:
+            planner.check_start(m, start[:2], goal[:2])
+        except planner.PlanningError as exc:
+            if exc.about != "start":
+                return None
+            errors.append(exc)
+        else:
+            return None
+    return errors[-1]
+
+
+def _nearest(scenario: Scenario, harbor: Harbor, pmap, pose, what: str) -> str:
+    """'the nearest obstacle is 2 (boat-w1), 1.00 m from the hull' for the real hull at ``pose``
+    (several within a centimetre are all named; the boundary when it is nearer)."""
+    v = scenario.vessel
+    hull = geometry.hull_polygon(pose, v.length, v.beam)
+    d = geometry.obstacle_clearances(hull, harbor) if harbor.obstacles else np.zeros(0)
+    wall = geometry.boundary_clearance(hull, harbor.boundary)
+    where = f"from the hull at {what}"
+    if not len(d) or wall < float(d.min()) - 0.01:
+        return f"the nearest obstacle is the boundary, {wall:.2f} m {where}"
+    near = [int(i) for i in np.flatnonzero(d <= float(d.min()) + 0.01)]
+    label = pmap._obstacle_label(near)
+    verb = "is" if len(near) == 1 else "are"
+    return f"the nearest {label.replace(' ', f' {verb} ', 1)}, {float(d.min()):.2f} m {where}"
+
+
+def _berth_error(scenario: Scenario, harbor: Harbor, pmap, start: np.ndarray,
+                 error: planner.PlanningError) -> planner.PlanningError:
+    """The refusal when not even the direct path to the berth exists: the planner's, which
+    says when the berth is the problem and names the obstacles; the nearest obstacle added
+    when it names none."""
+    goal = np.asarray(scenario.goal.pose, float)
+    near = ""
+    if error.about == "berth" and not error.obstacles:
+        near = f"; {_nearest(scenario, harbor, pmap, goal, 'the berth')}"
+    return planner.PlanningError(f"no approach into the berth {_pose(goal)}: {error}{near}",
+                                 about=error.about, detail=error.detail, obstacles=error.obstacles)
 
 
 def _plan_in(scenario, harbor, pmap, start_eta, exclude, kinds, rejected,

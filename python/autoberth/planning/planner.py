@@ -30,7 +30,7 @@ from shapely.geometry.polygon import orient
 from .. import geometry
 from ..scenario import Harbor, Vessel
 
-__all__ = ["PlanningError", "PaddedMap", "padded_map", "plan_path", "PathTracker"]
+__all__ = ["PlanningError", "PaddedMap", "check_start", "padded_map", "plan_path", "PathTracker"]
 
 # m: padded obstacles are grown and the padded boundary shrunk by this much more before the free
 # water is built, so that shapes which merely touch (a corner on an edge) overlap instead and are
@@ -66,7 +66,23 @@ _CHECK_TOL = 1e-6
 
 
 class PlanningError(ValueError):
-    """No usable path. The message is one line naming start, goal and the reason."""
+    """No usable path. The message is one line naming start, goal and the reason.
+
+    Attributes
+    ----------
+    about : "start", "berth" or None
+        Which end of the path is the problem (None: neither, or not known).
+    detail : str
+        For ``about``: what is wrong with it, to follow "the start" or "the berth" (for
+        example "is 9.2 m from free water (...), more than the 6.7 m allowed").
+    obstacles : tuple of int
+        The obstacles the message names (indices into ``PaddedMap.source_obstacles``).
+    """
+
+    def __init__(self, message: str = "", *, about: str | None = None, detail: str = "",
+                 obstacles: tuple[int, ...] = ()):
+        super().__init__(message)
+        self.about, self.detail, self.obstacles = about, detail, tuple(obstacles)
 
 
 def _xy(p) -> str:
@@ -371,33 +387,8 @@ def plan_path(
     PlanningError
         Start or goal too far from free water, goal cut off from the start, or no path.
     """
-    if not isinstance(pmap, PaddedMap):
-        raise TypeError(f"plan_path needs a PaddedMap (from padded_map), got {type(pmap).__name__}")
-    ends = []
-    for what, p in (("start", start_xy), ("goal", goal_xy)):
-        try:
-            p = np.asarray(p, dtype=float).reshape(-1)
-        except (TypeError, ValueError):
-            raise PlanningError(f"{what} must be two finite numbers (x, y), got {p!r}") from None
-        if p.shape != (2,) or not np.all(np.isfinite(p)):
-            raise PlanningError(f"{what} must be two finite numbers (x, y), got {p.tolist()}")
-        if np.any(np.abs(p) > geometry.MAX_COORD):
-            raise PlanningError(f"{what} must lie within {geometry.MAX_COORD:g} m of the origin, "
-                                f"got {p.tolist()}")
-        ends.append(p)
-    start, goal = ends
-    if max_snap is None:
-        max_snap = 2.0 * pmap.padding
-    if not (_is_number(max_snap) and max_snap >= 0):
-        raise ValueError(f"max_snap must be a finite number >= 0, got {max_snap!r}")
-    max_snap = float(max_snap)
-    head = f"no path from start {_xy(start)} to the berth {_xy(goal)}"
+    start, goal, max_snap, head, k, s_snap = _start_in(pmap, start_xy, goal_xy, max_snap)
     comps = pmap.components
-    if not comps:
-        raise PlanningError(f"{head}: the padded map has no free water at all")
-
-    # The start's piece of free water: the one containing it, else the nearest.
-    k, s_snap = _snap_end(pmap, start, "start", max_snap, head)
     # The goal normally snaps into the same piece. If another piece is clearly nearer, the berth
     # lies in water that the padded obstacles close off from the start.
     g_pt = Point(goal)
@@ -408,10 +399,9 @@ def plan_path(
         what = pmap._obstacle_label(idx)
         if on_boundary:
             what = f"{what} and the boundary" if what else "the boundary"
-        raise PlanningError(
-            f"{head}: the berth is enclosed by {what} "
-            "(their padded shapes close it off from the start)"
-        )
+        detail = f"is enclosed by {what} (their padded shapes close it off from the start)"
+        raise PlanningError(f"{head}: the berth {detail}", about="berth", detail=detail,
+                            obstacles=tuple(idx))
     _, g_snap = _snap_end(pmap, goal, "berth", max_snap, head, piece=k)
 
     env = pmap._environment(k)
@@ -439,6 +429,45 @@ def plan_path(
         path.append(goal)
     path[0], path[-1] = start, goal  # exact ends, whatever the de-duplication kept
     return np.array(path, dtype=float)
+
+
+def check_start(pmap: PaddedMap, start_xy, goal_xy, max_snap: float | None = None) -> None:
+    """Raise the PlanningError that :func:`plan_path` raises for this start, if any, whatever
+    the goal: the start lies in an obstacle, too far from free water (``max_snap``, default
+    ``2 * pmap.padding``), or across an obstacle from it (``about == "start"``), or the map
+    has no free water. ``goal_xy`` only goes into the message."""
+    _start_in(pmap, start_xy, goal_xy, max_snap)
+
+
+def _start_in(pmap: PaddedMap, start_xy, goal_xy, max_snap: float | None):
+    """plan_path's checks of its arguments and the start's snap: (start, goal, max_snap, the
+    messages' head, the start's piece of free water, the snapped start)."""
+    if not isinstance(pmap, PaddedMap):
+        raise TypeError(f"plan_path needs a PaddedMap (from padded_map), got {type(pmap).__name__}")
+    ends = []
+    for what, p in (("start", start_xy), ("goal", goal_xy)):
+        try:
+            p = np.asarray(p, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise PlanningError(f"{what} must be two finite numbers (x, y), got {p!r}") from None
+        if p.shape != (2,) or not np.all(np.isfinite(p)):
+            raise PlanningError(f"{what} must be two finite numbers (x, y), got {p.tolist()}")
+        if np.any(np.abs(p) > geometry.MAX_COORD):
+            raise PlanningError(f"{what} must lie within {geometry.MAX_COORD:g} m of the origin, "
+                                f"got {p.tolist()}")
+        ends.append(p)
+    start, goal = ends
+    if max_snap is None:
+        max_snap = 2.0 * pmap.padding
+    if not (_is_number(max_snap) and max_snap >= 0):
+        raise ValueError(f"max_snap must be a finite number >= 0, got {max_snap!r}")
+    max_snap = float(max_snap)
+    head = f"no path from start {_xy(start)} to the berth {_xy(goal)}"
+    if not pmap.components:
+        raise PlanningError(f"{head}: the padded map has no free water at all")
+    # The start's piece of free water: the one containing it, else the nearest.
+    k, s_snap = _snap_end(pmap, start, "start", max_snap, head)
+    return start, goal, max_snap, head, k, s_snap
 
 
 def _check_inside(comp: Polygon, points: list[np.ndarray], head: str) -> None:
@@ -469,30 +498,31 @@ def _snap_end(
     if piece is None:
         piece = int(np.argmin([c.distance(pt) for c in comps]))
     the = "the start" if what == "start" else "the berth"
+    about = "start" if what == "start" else "berth"
     inside = [i for i, o in enumerate(pmap.source_obstacles) if Polygon(o).contains(pt)]
     if inside:
-        raise PlanningError(f"{head}: {the} lies inside {pmap._obstacle_label(inside)}")
+        detail = f"lies inside {pmap._obstacle_label(inside)}"
+        raise PlanningError(f"{head}: {the} {detail}", about=about, detail=detail, obstacles=tuple(inside))
     snapped = _snap_into(comps[piece], p)
     gap = float(np.linalg.norm(snapped - p))
     if gap > max_snap:
-        padded = pmap._obstacle_label(_padded_containing(pmap, p))
+        around = _padded_containing(pmap, p)
+        padded = pmap._obstacle_label(around)
+        limit = f"more than the {max_snap:.1f} m allowed"
         if what == "start":
             where = f" (in the padding of {padded})" if padded else ""
-            reason = f"the start is {gap:.1f} m from free water{where}"
+            detail = f"is {gap:.1f} m from free water{where}, {limit}"
         elif padded:
-            reason = (
-                f"the berth is enclosed by {padded}: the nearest free water reachable from the "
-                f"start is {gap:.1f} m away"
-            )
+            detail = (f"is enclosed by {padded}: the nearest free water reachable from the "
+                      f"start is {gap:.1f} m away, {limit}")
         else:
-            reason = f"the berth is {gap:.1f} m from free water reachable from the start"
-        raise PlanningError(f"{head}: {reason}, more than the {max_snap:.1f} m allowed")
+            detail = f"is {gap:.1f} m from free water reachable from the start, {limit}"
+        raise PlanningError(f"{head}: {the} {detail}", about=about, detail=detail, obstacles=tuple(around))
     blocking = _crosses_obstacle(pmap, snapped, p)
     if blocking:
-        raise PlanningError(
-            f"{head}: the nearest free water to {the} lies across "
-            f"{pmap._obstacle_label(blocking)}"
-        )
+        label = pmap._obstacle_label(blocking)
+        raise PlanningError(f"{head}: the nearest free water to {the} lies across {label}", about=about,
+                            detail=f"has its nearest free water across {label}", obstacles=tuple(blocking))
     return piece, snapped
 
 
