@@ -72,7 +72,7 @@ def test_unreachable_goal_is_a_clear_error(tmp_path):
         "obstacles=[[[60,30],[64,30],[64,80],[60,80]], [[60,26],[120,26],[120,30],[60,30]]]\n"
         "[start]\npose=[20,20,0]\n[goal]\npose=[90,55,0]\n")
     line = _one_error_line(autoberth("dock", str(f), "--out", str(tmp_path / "o")))
-    assert "enclosed.toml" in line and "path" in line
+    assert "enclosed.toml" in line and "the berth is enclosed by obstacles 0 and 1" in line
 
 
 def test_unknown_solver_is_a_clear_error(tmp_path):
@@ -81,9 +81,11 @@ def test_unknown_solver_is_a_clear_error(tmp_path):
     assert "snopt" in line
 
 
-def test_plan_prints_the_path():
+def test_plan_prints_the_route():
     r = autoberth("plan", "scenarios/small.toml")
-    assert r.returncode == 0 and "path of" in r.stdout
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("small: route of 66.4 m, 4 points; approach side: ")
+    assert "x_m" in r.stdout and "psi_deg" in r.stdout
 
 
 def test_table_docks_each_scenario_and_prints_one_row_each():

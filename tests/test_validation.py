@@ -20,6 +20,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -192,6 +193,42 @@ def cli(*args, toml: str | None = None, file: str = "bad.toml"):
     return run
 
 
+# A start deep in a slip with 1.0 m to the boat on each side and the bow 1 m off the pier: no
+# route can leave it (planned for a point, the padding closes the slip). plan and dock refuse it
+# with the same line, about the start.
+TOML_SLIP_START = """name = "t"
+[harbor]
+boundary = [[0, 0], [150, 0], [150, 90], [0, 90]]
+obstacles = [
+  { name = "pier", vertices = [[30, 62], [120, 62], [120, 65], [30, 65]] },
+  { name = "boat-w2", vertices = [[62.55, 49], [66.55, 49], [66.55, 61], [62.55, 61]] },
+  { name = "boat-w1", vertices = [[68.05, 49], [72.05, 49], [72.05, 61], [68.05, 61]] },
+  { name = "boat-e1", vertices = [[77.95, 49], [81.95, 49], [81.95, 61], [77.95, 61]] },
+]
+[start]
+pose = [75.0, 54.75, 90.0]
+[goal]
+pose = [40.0, 20.0, 0.0]
+"""
+SLIP_START_MESSAGE = (
+    "the start (75, 54.75, 90°) is 9.2 m from free water (in the padding of obstacles 2 (boat-w1) "
+    "and 3 (boat-e1)), more than the 6.7 m allowed; the nearest obstacles are 0 (pier), 2 (boat-w1) "
+    "and 3 (boat-e1), 1.00 m from the hull at the start")
+# A berth in water that a pier and a quay close off from the start.
+TOML_ENCLOSED = """name = "t"
+[harbor]
+boundary = [[0, 0], [120, 0], [120, 80], [0, 80]]
+obstacles = [[[60, 30], [64, 30], [64, 80], [60, 80]], [[60, 26], [120, 26], [120, 30], [60, 30]]]
+[start]
+pose = [20.0, 20.0, 0.0]
+[goal]
+pose = [90.0, 55.0, 0.0]
+"""
+ENCLOSED_MESSAGE = ("no approach into the berth (90, 55, 0°): no path from start (20.0, 20.0) to the berth "
+                    "(90.0, 55.0): the berth is enclosed by obstacles 0 and 1 and the boundary (their padded "
+                    "shapes close it off from the start)")
+
+
 def one_line_exit_2(message: str):
     return lambda r: r[0] == 2 and r[1] == [message] and not r[2]
 
@@ -287,6 +324,9 @@ CASES: list[Case] = [
     Case("scenario", "sensors.position_nose (typo)", parse(sensors={"position_nose": 0.1}),
          ScenarioError, "bad.toml: sensors.position_nose: unknown key 'position_nose' (did you mean "
          "'position_noise'?)"),
+    Case("planner", "autoberth.plan: a start deep in a 1.0 m slip",
+         lambda: __import__("autoberth").plan(parse_scenario(tomllib.loads(TOML_SLIP_START), "bad.toml")),
+         PlanningError, SLIP_START_MESSAGE),
     Case("planner", "goal.approach = 'stern' where no stern approach fits (the berth backs onto the boundary)",
          lambda: __import__("autoberth").plan(parse_scenario(doc(goal__pose=[50.95, 52.0, 90.0],
                                                                  goal__approach="stern"), "bad.toml")),
@@ -569,6 +609,31 @@ CASES: list[Case] = [
                "got [1e+300, 1e+300]",
          check=one_line_exit_2("autoberth: bad.toml: traffic[0].semi_axes: must be at most 1e+09 m, "
                                "got [1e+300, 1e+300]")),
+    Case("cli", "plan a start deep in a 1.0 m slip", cli("plan", "bad.toml", toml=TOML_SLIP_START),
+         None, f"exit 2, one line: autoberth: bad.toml: {SLIP_START_MESSAGE}",
+         check=one_line_exit_2(f"autoberth: bad.toml: {SLIP_START_MESSAGE}")),
+    Case("cli", "dock a start deep in a 1.0 m slip (as plan)",
+         cli("dock", "bad.toml", "--out", "o", toml=TOML_SLIP_START),
+         None, f"exit 2, one line: autoberth: bad.toml: {SLIP_START_MESSAGE}",
+         check=one_line_exit_2(f"autoberth: bad.toml: {SLIP_START_MESSAGE}")),
+    Case("cli", "plan a berth closed off from the start", cli("plan", "bad.toml", toml=TOML_ENCLOSED),
+         None, f"exit 2, one line: autoberth: bad.toml: {ENCLOSED_MESSAGE}",
+         check=one_line_exit_2(f"autoberth: bad.toml: {ENCLOSED_MESSAGE}")),
+    Case("cli", "dock a berth closed off from the start (as plan)",
+         cli("dock", "bad.toml", "--out", "o", toml=TOML_ENCLOSED),
+         None, f"exit 2, one line: autoberth: bad.toml: {ENCLOSED_MESSAGE}",
+         check=one_line_exit_2(f"autoberth: bad.toml: {ENCLOSED_MESSAGE}")),
+    Case("cli", "plan with wind on the kinematic plant (as dock)",
+         cli("plan", "bad.toml", toml=TOML_GOOD + "[environment]\nwind = [6.0, 225.0]\n"),
+         None, "exit 2, one line: autoberth: bad.toml: environment: wind 6 m/s from 225 deg and current "
+               "(0, 0) m/s would be ignored: the kinematic plant has no wind or current (remove "
+               "[environment], or choose a plant that models them)",
+         check=one_line_exit_2("autoberth: bad.toml: environment: wind 6 m/s from 225 deg and current "
+                               "(0, 0) m/s would be ignored: the kinematic plant has no wind or current "
+                               "(remove [environment], or choose a plant that models them)")),
+    Case("cli", "plan --plant nope", cli("plan", "good.toml", "--plant", "nope", toml=TOML_GOOD, file="good.toml"),
+         None, "exit 2, one line: autoberth: --plant: unknown plant 'nope'; choose one of kinematic, dynamic, can",
+         check=one_line_exit_2("autoberth: --plant: unknown plant 'nope'; choose one of kinematic, dynamic, can")),
     Case("cli", "plan bad.toml with safety_margin = 1 followed by 400 zeros",
          cli("plan", "bad.toml", toml=TOML_GOOD.replace("[harbor]", "[harbor]\nsafety_margin = 1" + "0" * 400)),
          None, "exit 2, one line: autoberth: bad.toml: harbor.safety_margin: must be a finite number, "

@@ -8,7 +8,7 @@ True
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
 
@@ -17,41 +17,81 @@ import numpy as np
 from . import sim
 from .bus.plant import CanPlant
 from .bus.rig import BusFaults
-from .control.mpc import Controller, MpcConfig
+from .control.mpc import Controller, MpcConfig, plan_route
+from .control.supervisor import Route
 from .plants import Plant, check_environment, make_plant
 from .scenario import Scenario, load_scenario
 from .sim.world import World
 from .solvers import Solver, make_solver
 
-__all__ = ["Run", "dock", "plan", "simulate"]
+__all__ = ["Run", "dock", "plan", "route", "simulate"]
 
 
 def _scenario(scenario: Scenario | str | Path) -> Scenario:
     return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
 
 
-def plan(scenario: Scenario | str | Path) -> np.ndarray:
-    """The planned path of a scenario, start to berth.
+def route(scenario: Scenario | str | Path, *, plant: str | Plant = "kinematic", vessel=None,
+          config: MpcConfig | None = None) -> Route:
+    """The route a docking starts with: the planning that :func:`simulate` (and so ``dock``)
+    does before its first step, with the same limits and the same refusals.
+
+    That is :func:`autoberth.control.mpc.plan_route` from the start, for the MPC's vessel
+    (``config.vessel_for``) with ``config.approach_buffer``, as the ``Controller`` plans it;
+    ``config`` None: ``MpcConfig.for_plant(plant, vessel)``, as ``simulate`` picks it.
+
+    Returns
+    -------
+    autoberth.control.supervisor.Route
+        ``path`` (M, 2) x, y (m): the visibility-graph path over the padded harbor to the
+        approach's staging point, then the berth; ``kind`` "bow", "stern", "side" or "direct"
+        (the fallback: the path straight into the berth); ``approach`` the staging pose and
+        leg (None for "direct"); ``tracker.length`` m; ``s_stage`` m along the path of the
+        staging point.
+
+    Raises
+    ------
+    autoberth.ScenarioError
+        A bad scenario file, or wind and current on a plant that ignores them.
+    autoberth.PlanningError
+        No route: one line saying whether the start or the berth is the problem, and naming the
+        obstacle (``about`` is "start", "berth" or None).
+    """
+    sc = _scenario(scenario)
+    check_environment(sc, plant)
+    if config is None:
+        config = MpcConfig.for_plant(plant, vessel)
+    mpc_vessel = config.vessel_for(sc.vessel)
+    if mpc_vessel is not sc.vessel:  # the MPC's bounds narrowed for its plant, as Controller does
+        sc = replace(sc, vessel=mpc_vessel)
+    return plan_route(sc, sc.harbor, sc.start, buffer=config.approach_buffer)
+
+
+def plan(scenario: Scenario | str | Path, *, plant: str | Plant = "kinematic", vessel=None,
+         config: MpcConfig | None = None) -> np.ndarray:
+    """The planned path of a scenario, start to berth: ``route(...).path``.
 
     Parameters
     ----------
     scenario : a :class:`Scenario`, or the path of a scenario file.
+    plant, vessel, config : as for :func:`dock`; they set the MPC's vessel and the approach's
+        buffer, as they do for a docking.
 
     Returns
     -------
-    (M, 2) array of x, y (m): the route a docking starts with: the visibility-graph path over the
-    padded harbor to the approach's staging point, then the berth (``autoberth.planning.approach``).
+    (M, 2) array of x, y (m): the route a docking starts with (:func:`route`): the
+    visibility-graph path over the padded harbor to the approach's staging point, then the
+    berth (``autoberth.planning.approach``).
 
     Raises
     ------
+    autoberth.ScenarioError
+        A bad scenario, or wind and current on a plant that ignores them.
     autoberth.PlanningError
-        No path, or no approach of the kind ``goal.approach`` asks for (one line naming start,
-        berth and why).
+        No path, or no approach of the kind ``goal.approach`` asks for: the message and
+        exception are the ones ``dock`` gives for the same file.
     """
-    from .control.mpc import plan_route
-
-    sc = _scenario(scenario)
-    return plan_route(sc, sc.harbor, sc.start).path
+    return route(scenario, plant=plant, vessel=vessel, config=config).path
 
 
 def simulate(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",

@@ -320,19 +320,96 @@ def solve_time_table(paired) -> list[str]:
     return out
 
 
+PLAN_DESCRIPTION = """\
+Plan a scenario's route exactly as `autoberth dock` plans it before its first step (the same
+function, limits and refusals: a file that plan accepts is one that dock runs, and a file that
+plan refuses, dock refuses with the same message). --plant and --vessel matter as for dock: the
+dynamic boat's approach keeps a larger buffer from obstacles.
+
+Output: a line with the route's length and its approach, a line on how the route ends, then one
+row per point of the route's path:
+  #        the point's index
+  x_m y_m  its position (m, the harbor frame)
+  s_m      the distance along the route to it (m)
+  psi_deg  the boat's heading there (degrees; only where the route sets one: the start, the
+           staging pose and the berth, else -)
+  point    start, staging pose, berth (or blank: a turn of the path)
+The approach is bow (ahead into the berth from a staging pose on its axis), stern (astern from
+one), side (sideways from one beside it) or direct (no staging pose fits: the path straight
+into the berth). --json prints the same as one JSON object.
+
+A refusal is one line on stderr and exit status 2; it says whether the start or the berth is
+the problem and names the obstacle."""
+
+_LEG = {"bow": "ahead", "stern": "astern", "side": "sideways"}
+
+
+def _plan_rows(r, scenario) -> list[tuple[float, float, float, float | None, str]]:
+    """(x, y, s, heading in degrees or None, label) per point of route ``r``'s path."""
+    import math
+
+    import numpy as np
+
+    path = np.asarray(r.path, float)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    rows = []
+    for i, (x, y) in enumerate(path):
+        psi, label = None, ""
+        if i == 0:
+            psi, label = scenario.start[2], "start"
+        elif i == len(path) - 1:
+            psi, label = scenario.goal.pose[2], "berth"
+        elif r.approach is not None and i == len(path) - 2:
+            psi, label = r.approach.staging[2], "staging pose"
+        rows.append((float(x), float(y), float(s[i]), None if psi is None else math.degrees(psi), label))
+    return rows
+
+
+def _plan_ending(r) -> str:
+    """How route ``r`` ends: the path to the staging pose, then the leg (or the direct way in)."""
+    length = r.tracker.length
+    if r.approach is not None:
+        return (f"{r.s_stage:.1f} m of path to the staging pose, then {r.approach.distance:.1f} m "
+                f"{_LEG.get(r.kind, r.kind)} into the berth")
+    if r.astern:
+        return (f"the path straight into the berth; from {r.s_stage:.1f} m along it the last "
+                f"{length - r.s_stage:.1f} m astern")
+    return "the path straight into the berth"
+
+
 def cmd_plan(args) -> int:
-    from .planning import planner
+    """Plan as dock does before its first step (``autoberth.api.route``) and print the route."""
+    import json
+
+    from .api import route
+    from .planning.planner import PlanningError
+    from .scenario import ScenarioError
 
     scenario = _load(args.scenario)
+    plant_kwargs = _plant_kwargs(args)
     try:
-        pmap = planner.padded_map(scenario.harbor, scenario.vessel)
-        path = planner.plan_path(pmap, scenario.start[:2], scenario.goal.pose[:2])
-    except planner.PlanningError as exc:
+        r = route(scenario, **plant_kwargs)
+    except ScenarioError as exc:
+        raise CliError(str(exc)) from None
+    except PlanningError as exc:
         raise CliError(f"{args.scenario}: {exc}") from None
-    length = planner.PathTracker(path).length
-    print(f"{scenario.name}: path of {len(path)} points, {length:.1f} m")
-    for x, y in path:
-        print(f"  {x:9.2f} {y:9.2f}")
+    rows = _plan_rows(r, scenario)
+    detail = r.approach.describe() if r.approach is not None else "direct (no staging pose fits)"
+    if args.json:
+        print(json.dumps({
+            "scenario": scenario.name, "plant": plant_kwargs["plant"], "approach": r.kind,
+            "approach_detail": detail, "length_m": round(r.tracker.length, 3),
+            "staging_s_m": round(r.s_stage, 3), "astern": bool(r.astern),
+            "columns": ["x_m", "y_m", "s_m", "psi_deg", "point"],
+            "path": [[round(x, 3), round(y, 3), round(s, 3), None if psi is None else round(psi, 3), label]
+                     for x, y, s, psi, label in rows]}))
+        return 0
+    print(f"{scenario.name}: route of {r.tracker.length:.1f} m, {len(rows)} points; approach {r.kind}: {detail}")
+    print(f"  {_plan_ending(r)}")
+    print(f"  {'#':>3} {'x_m':>9} {'y_m':>9} {'s_m':>8} {'psi_deg':>8}  point")
+    for i, (x, y, s, psi, label) in enumerate(rows):
+        heading = "-" if psi is None else f"{psi:.1f}"
+        print(f"  {i:>3} {x:9.2f} {y:9.2f} {s:8.2f} {heading:>8}  {label}".rstrip())
     return 0
 
 
@@ -458,8 +535,14 @@ def build_parser() -> argparse.ArgumentParser:
     ve.add_argument("file", nargs="?", default=None, metavar="FILE",
                     help="vessel file (default: the shipped cranchi-e41)")
     ve.set_defaults(func=cmd_vessel)
-    p = sub.add_parser("plan", help="print the planned path of a scenario")
-    p.add_argument("scenario")
+    p = sub.add_parser("plan", help="plan a scenario's route as dock does and print it (no simulation)",
+                       description=PLAN_DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scenario", help="scenario TOML file")
+    p.add_argument("--plant", default=None, metavar="NAME",
+                   help="the plant dock would drive: kinematic (default), dynamic or can")
+    p.add_argument("--vessel", default=None, metavar="FILE",
+                   help="vessel file of the dynamic plant (default: the shipped cranchi-e41)")
+    p.add_argument("--json", action="store_true", help="print the route as one JSON object")
     p.set_defaults(func=cmd_plan)
     return ap
 
