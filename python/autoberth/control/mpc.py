@@ -394,11 +394,8 @@ class Controller:
         self.layout = self.form.layout
         self.spec = ProblemSpec.of(scenario, self.config)
         self.map: MpcMap = build_map(scenario.harbor, scenario)
-        route = (Route.from_path(path, scenario) if path is not None
-                 else Route.from_plan(plan_approach(scenario, scenario.harbor,
-                                                    route_maps(scenario.harbor, scenario.vessel),
-                                                    scenario.start, buffer=self.config.approach_buffer),
-                                      scenario))
+        route = (Route.from_path(path, scenario) if path is not None  # the one planning call, as `plan`'s
+                 else plan_route(scenario, scenario.harbor, scenario.start, buffer=self.config.approach_buffer))
         self.supervisor = Supervisor(scenario, self.config, route, vessel_axes=self.spec.mpc_axes)
         v = scenario.vessel
         self.keeper = PlanKeeper(solver, self.form, v.nu_min, v.nu_max, self.config.stop_decel)
