@@ -183,3 +183,21 @@ def test_one_generated_marina_docks():
     m = run.metrics()
     assert m["docked"] and not m["collision"]
     assert m["final_position_error_m"] <= marinas.TOLERANCE_M
+
+
+def test_the_way_out_of_a_slip_is_clear(generated):
+    """Straight out along its axis, a hull length and more, the hull touches nothing (a Med
+    berth faces the clear fairway, not a side row's boats)."""
+    seen = 0
+    for m in generated:
+        if "slip_width" not in m.facts:
+            continue
+        sc = m.scenario
+        pose = _berth(m)
+        approach = sc.goal.approach if m.kind != "undock" else \
+            ("bow" if m.facts["start_berth"].startswith("bow") else "stern")
+        out = -1.0 if approach == "bow" else 1.0  # bow-in: leave astern
+        for d in np.linspace(0.0, sc.vessel.length + 4.0, 12):
+            assert not _touches(m, _along(pose, out * d)), (m.name, d)
+        seen += 1
+    assert seen >= 15

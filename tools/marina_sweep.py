@@ -60,12 +60,14 @@ def outcome(row: dict) -> str:
     text = re.sub(r"\([^()]*\d[^()]*\)", "", failure)  # poses and coordinates
     text = re.sub(r"\b(obstacle|boat|finger)[- ]\d+\b", r"\1", text)
     text = re.sub(r"[-+]?\d+(\.\d+)?", "N", text)
+    text = re.sub(r"N(\s*(,|and)\s*N)+", "N", text)  # "obstacles N, N and N"
+    text = re.sub(r"\s+([,.)])", r"\1", text)
     m = re.match(r"(\w+): ([^:;]+?)\s*:\s*(.*)$", text)
     if m:  # "Error: what: part; part; ...": the distinct parts, without their leading figures
         parts = [re.sub(r"^\w+ N m: ", "", p.strip()) for p in m.group(3).split(";")]
         distinct = dict.fromkeys(p for p in parts if p and p not in ("...", "…"))
         text = f"{m.group(1)}: {m.group(2)}: " + " / ".join(distinct)
-    return " ".join(text.split())[:160]
+    return " ".join(text.split())[:200]
 
 
 def where_it_ended(task: S.Task) -> dict:

@@ -18,7 +18,7 @@ seeds hold every kind):
   obstacles) 1.3-1.6 L apart.
 - ``med``: Mediterranean mooring at the end of a dead-end fairway 1.6-2.5 L wide and 2.5-5 L long,
   lined with Med-moored boats; the berth is a gap of beam + 2.0 to beam + 3.0 m in the dense row
-  at the end quay, stern-to or bow-to.
+  at the end quay (facing the clear fairway, not a side row), stern-to or bow-to.
 - ``alongside``: a quay with boats lying bow to stern; the berth is a gap of 1.3-2.0 L between two
   of them, the hull 0.8-1.0 m off the quay, either heading; a row of slips across a fairway of
   1.4-2.0 L.
@@ -399,7 +399,13 @@ def _med(rng: Generator, v: Vessel, n_free: int = 1) -> _Layout:
                                                extra=MED_EXTRA, fingers=False, med=True)
     if x_stop > x_e - 0.5:
         raise _Redraw("the end row is wider than the fairway")
-    shift = rng.uniform(0.0, x_e - 0.5 - x_stop)
+    # the berths face the clear fairway, not a side row's boats across their way out
+    lo = max(x_w + ext_w + v.beam / 2 + 0.5 - b["pose"][0] for b in berths)
+    hi = min(x_e - ext_e - v.beam / 2 - 0.5 - b["pose"][0] for b in berths)
+    lo, hi = max(lo, 0.0), min(hi, x_e - 0.5 - x_stop)
+    if lo > hi:
+        raise _Redraw("the berth cannot face the fairway")
+    shift = rng.uniform(lo, hi)
     y_end = y_entry + length + ext_n
     obstacles = [(n, p + np.array([shift, y_end])) for n, p in obs_end]
     berths = [{**b, "pose": (b["pose"][0] + shift, b["pose"][1] + y_end, b["pose"][2])} for b in berths]
