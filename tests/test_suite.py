@@ -352,8 +352,10 @@ def test_a_dask_cluster_gives_the_same_rows(local_suite, suite_inputs, tmp_path)
 
     scenarios, errors = suite_inputs
     local, _ = local_suite
+    # the dashboard on a free loopback port: None would mean distributed's default 8787, taken when
+    # another cluster (a second test run, a user's) is up, and the retry leaks a socket
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as cluster, Client(cluster) as client:
+                      dashboard_address="127.0.0.1:0") as cluster, Client(cluster) as client:
         remote = suite.run_suite(scenarios, tmp_path, errors=errors, random=1, seed=7, client=client)
     assert [r["run"] for r in remote.rows] == [r["run"] for r in local.rows]
     assert _without_timing(remote.rows) == _without_timing(local.rows)
