@@ -32,6 +32,7 @@ def main(argv=None) -> int:
     paths = [Path(s) for s in a.scenarios] or golden.shipped_scenarios(SCENARIOS)
     bad = 0
     for path in paths:
+        name = path.resolve().relative_to(ROOT) if path.resolve().is_relative_to(ROOT) else path
         t0 = time.perf_counter()
         run = golden.record(path)
         wall = time.perf_counter() - t0
@@ -39,15 +40,16 @@ def main(argv=None) -> int:
         if a.update:
             golden.save(run, out)
             b = run["behaviour"]
-            print(f"{path}: {run['reason']} at t = {b['t_end']:.2f} s, {len(run['t'])} rows, "
+            print(f"{name}: {run['reason']} at t = {b['t_end']:.2f} s, {len(run['t'])} rows, "
                   f"final {b['final_position_error_m']:.4f} m {b['final_heading_error_deg']:.3f}°, "
-                  f"least clearance {b['min_clearance_m']:.3f} m, {wall:.1f} s wall -> {out}", flush=True)
+                  f"least clearance {b['min_clearance_m']:.3f} m, {wall:.1f} s wall -> {out.relative_to(ROOT)}",
+                  flush=True)
             continue
         old = golden.load(out)
         problem = golden.compare(run, old)
         bad += problem is not None
         same = "bit for bit" if run["digest"] == old["digest"] else golden.trajectory_parts(run, old)
-        print(f"{path}: {'ok' if problem is None else problem}; trajectory: {same} ({wall:.1f} s wall)",
+        print(f"{name}: {'ok' if problem is None else problem}; trajectory: {same} ({wall:.1f} s wall)",
               flush=True)
     return 1 if bad else 0
 
