@@ -12,7 +12,8 @@ Rows:
 - ``ipopt-ms``, ``ipopt-ss``, ``fatrop``: each baseline at its best, on the NLP sized to the
   slots switched on at that step (``solvers.casadi_nlp.SlotSized``); ``*-full``: the same on
   the full layout, every slot evaluated; ``ipopt-ms-jit``, ``fatrop-jit``: the sized ones with
-  the NLP's functions compiled to C (``solvers.casadi_nlp.jit_library``, cached in the per-user JIT cache folder, ``casadi_nlp.jit_dir()``;
+  the NLP's functions compiled to C (``solvers.casadi_nlp.jit_library``, cached in the per-user
+  JIT cache folder, ``casadi_nlp.jit_dir()``;
   ``bench.json`` records per size whether it was compiled or loaded from the cache, and the
   seconds), not in the default list: the first run compiles ~30 s per size and solver;
 - ``panoc-rt4.5``, ``panoc-rt10``: PANOC with the real-time wall-clock cap (4.5 ms, 10 ms) on
