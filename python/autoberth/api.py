@@ -8,7 +8,7 @@ True
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
@@ -17,7 +17,7 @@ import numpy as np
 from . import sim
 from .bus.plant import CanPlant
 from .bus.rig import BusFaults
-from .control.mpc import Controller, MpcConfig, plan_route
+from .control.mpc import Controller, MpcConfig, mpc_scenario, plan_route
 from .control.supervisor import Route
 from .plants import Plant, check_environment, make_plant
 from .scenario import Scenario, load_scenario
@@ -61,9 +61,7 @@ def route(scenario: Scenario | str | Path, *, plant: str | Plant = "kinematic", 
     check_environment(sc, plant)
     if config is None:
         config = MpcConfig.for_plant(plant, vessel)
-    mpc_vessel = config.vessel_for(sc.vessel)
-    if mpc_vessel is not sc.vessel:  # the MPC's bounds narrowed for its plant, as Controller does
-        sc = replace(sc, vessel=mpc_vessel)
+    sc = mpc_scenario(sc, config)  # the MPC's vessel, as the Controller takes it
     return plan_route(sc, sc.harbor, sc.start, buffer=config.approach_buffer)
 
 

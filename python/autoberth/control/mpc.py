@@ -353,6 +353,13 @@ class PlanKeeper:
         return np.clip(np.sign(nu_prev) * np.maximum(np.abs(nu_prev) - dv, 0.0), self.nu_min, self.nu_max)
 
 
+def mpc_scenario(scenario: Scenario, config: MpcConfig) -> Scenario:
+    """The scenario as the MPC plans and controls it: its vessel's bounds narrowed for the plant
+    (``config.vessel_for``); the scenario itself when nothing narrows."""
+    mpc_vessel = config.vessel_for(scenario.vessel)
+    return scenario if mpc_vessel is scenario.vessel else replace(scenario, vessel=mpc_vessel)
+
+
 def plan_route(scenario: Scenario, harbor: Harbor, start_eta, traffic: Sequence[Traffic] = (),
                avoid: Sequence[int] = (), exclude: Sequence[tuple[str, float]] = (),
                buffer: float = HULL_BUFFER) -> Route:
@@ -386,9 +393,7 @@ class Controller:
     def __init__(self, scenario: Scenario, solver: Solver, config: MpcConfig | None = None,
                  path: np.ndarray | None = None):
         self.config = config or MpcConfig()
-        mpc_vessel = self.config.vessel_for(scenario.vessel)
-        if mpc_vessel is not scenario.vessel:  # the MPC's bounds narrowed for its plant
-            scenario = replace(scenario, vessel=mpc_vessel)
+        scenario = mpc_scenario(scenario, self.config)
         self.scenario, self.solver = scenario, solver
         self.form = Formulation(self.config.sizes)
         self.layout = self.form.layout
