@@ -81,6 +81,7 @@ def layout_rs(sizes: Sizes) -> str:
         f"pub const N_BOUNDARY: usize = {sizes.n_boundary};",
         f"pub const N_PARAMETERS: usize = {lay.size};",
         f"pub const HALFSPACES_PER_OBSTACLE: usize = {ocp.HALFSPACES_PER_OBSTACLE};",
+        f"pub const VERTICES_PER_OBSTACLE: usize = {ocp.VERTICES_PER_OBSTACLE};",
         f"pub const EPS_SEG: f64 = {ocp.EPS_SEG!r};",
     ]
     for enc in ocp.ENCODINGS:

@@ -57,9 +57,43 @@ def set_row(p, name, row, width, value):
     return p
 
 
+def _caps(rows, scale):
+    """The capped-hinge fields of a slot of half-space rows (ocp.hinge_normalisation at the
+    centre of the live rows' vertices); ``scale`` multiplies the normalisation."""
+    rows = np.asarray(rows, dtype=float).reshape(-1, 3)
+    live = np.linalg.norm(rows[:, :2], axis=1) > 0
+    # the centre: the mean of the rows' intersections that satisfy every row (the vertices)
+    pts = []
+    for i in range(len(rows)):
+        for j in range(i + 1, len(rows)):
+            if live[i] and live[j] and abs(np.linalg.det(rows[[i, j], :2])) > 1e-12:
+                q = np.linalg.solve(rows[[i, j], :2], rows[[i, j], 2])
+                if np.all(rows[:, :2] @ q <= rows[:, 2] + 1e-9):
+                    pts.append(q)
+    c = np.mean(pts, axis=0)
+    norm, depth, inv = ocp.hinge_normalisation(rows[:, 2] - rows[:, :2] @ c)
+    return {"scale": scale * norm, "depth": depth, "inv_depth": inv}
+
+
+NEUTRAL = [0.0, 0.0, ocp.NEUTRAL_OFFSET]
+
+
+def capped_product(slot, q):
+    """numpy reference of a static slot's circle term at q: scale * prod_m g(h_m)^2."""
+    rows = slot[ocp.STATIC["halfspaces"]].reshape(ocp.HALFSPACES_PER_OBSTACLE, ocp.HALFSPACE.width)
+    h = rows[:, 2] + slot[ocp.STATIC.offset("circle_pad")] - rows[:, :2] @ np.asarray(q, float)
+    if np.any(h <= 0):
+        return 0.0
+    d = slot[ocp.STATIC.offset("depth")]
+    hc = np.minimum(h, d)
+    g = hc - 0.5 * slot[ocp.STATIC.offset("inv_depth")] * hc * hc
+    return float(slot[ocp.STATIC.offset("scale")] * np.prod(g ** 2))
+
+
 def box_slot(x0, x1, y0, y1, scale=1.0, on=1.0):
     """A static slot for the axis-aligned box [x0, x1] x [y0, y1] (outward normals)."""
-    return ocp.STATIC.encode(halfspaces=[1, 0, x1, -1, 0, -x0, 0, 1, y1, 0, -1, -y0], scale=scale, on=on)
+    rows = [1, 0, x1, -1, 0, -x0, 0, 1, y1, 0, -1, -y0] + NEUTRAL * (ocp.HALFSPACES_PER_OBSTACLE - 4)
+    return ocp.STATIC.encode(halfspaces=rows, on=on, **_caps(rows, scale))
 
 
 def triangle_slot(vertices, scale=1.0, on=1.0):
@@ -72,7 +106,8 @@ def triangle_slot(vertices, scale=1.0, on=1.0):
         normal /= np.linalg.norm(normal)
         rows.append((normal[0], normal[1], normal @ a))
     rows.append(rows[0])
-    return ocp.STATIC.encode(halfspaces=rows, scale=scale, on=on)
+    rows += [tuple(NEUTRAL)] * (ocp.HALFSPACES_PER_OBSTACLE - 4)
+    return ocp.STATIC.encode(halfspaces=rows, on=on, **_caps(rows, scale))
 
 
 def state(eta, k, p):
@@ -151,7 +186,7 @@ def test_slices_are_disjoint_and_cover_the_vector(sizes):
 
 
 def test_slices_match_the_default_sizes():
-    assert LAY.size == 552
+    assert LAY.size == 760  # 16 static slots of 7 half-spaces and 4 hinge caps (issue 23), was 552
     assert LAY["weights"] == slice(18, 18 + len(WEIGHT_NAMES))
     assert LAY["path"].stop == LAY.size
 
@@ -306,7 +341,8 @@ def test_static_any_reference_point_inside_counts(which, eta):
     inside = {k: 0 < q[0] < 10 and 0 < q[1] < height for k, q in pts.items()}
     assert inside[which] and sum(inside.values()) == 1
     q = pts[which]
-    expected = W * (q[0] * (10 - q[0]) * q[1] * (height - q[1])) ** 2
+    expected = W * capped_product(box_slot(0, 10, 0, height), q)
+    assert expected > 0
     assert state(eta, 1, p) == pytest.approx(expected, rel=1e-12)
 
 
@@ -317,8 +353,11 @@ def test_static_positive_and_increasing_with_depth():
     costs = np.array([state((d, 10.0, 0.3), 1, p) for d in depths])
     assert costs[0] == 0.0  # on the face
     assert np.all(np.diff(costs) > 0)
-    expected = 3 * W * scale * (depths * (10 - depths) * 10.0 * 10.0) ** 2
+    slot = box_slot(0, 10, 0, 20, scale=scale)
+    expected = [3 * W * capped_product(slot, (d, 10.0)) for d in depths]
     np.testing.assert_allclose(costs, expected, rtol=1e-12)
+    # the cap is the least depth at the centre (5 m): from the face in, g(d) = d - d^2 / 10
+    np.testing.assert_allclose(costs, 3 * W * scale * (depths - depths ** 2 / 10) ** 2, rtol=1e-12)
     assert state((-0.5, 10.0, 0.3), 1, p) == 0.0
 
 
@@ -330,11 +369,34 @@ def test_static_triangle_with_repeated_edge():
     rows = slot[ocp.STATIC["halfspaces"]].reshape(ocp.HALFSPACES_PER_OBSTACLE, ocp.HALFSPACE.width)
     h = rows[:, ocp.HALFSPACE.offset("offset")] - rows[:, ocp.HALFSPACE["normal"]] @ np.array(inside)
     assert np.all(h > 0)
-    assert state((*inside, 0.0), 1, p) == pytest.approx(3 * W * np.prod(h**2), rel=1e-12)
+    assert state((*inside, 0.0), 1, p) == pytest.approx(3 * W * capped_product(slot, inside), rel=1e-12)
     for outside in [(5.0, 5.0), (-1.0, 1.0), (2.0, -0.5)]:
         assert state((*outside, 0.0), 1, p) == 0.0
     depth = [state((x, 1.0, 0.0), 1, p) for x in (0.5, 1.0, 1.5, 2.0)]
-    assert np.all(np.diff(depth) > 0)
+    assert np.all(np.diff(depth[:3]) > 0)  # deeper from the edge x = 0 ...
+    assert depth[3] == depth[2]  # ... until the cap (the least depth at the centre, 1.6 m) binds
+
+
+@pytest.mark.parametrize("box", [(0, 10, 0, 10), (0, 40, 0, 6), (0, 3, 0, 2)])
+def test_static_penalty_near_an_edge_is_its_depth_squared_whatever_the_rows(box):
+    """Issue 23: the product of capped hinges is g(d)^2 ~ d^2 near an edge, away from the
+    corners, whatever the polygon's size, and a bevel row or a neutral row never weakens it
+    (a plain product of squared hinges carried the far edges' distances and every added row)."""
+    x0, x1, y0, y1 = box
+    d = 0.2
+    q = ((x0 + x1) / 2, y0 + d)  # near the middle of the bottom edge
+    depth = min(x1 - x0, y1 - y0) / 2
+    expected = 3 * W * (d - d * d / (2 * depth)) ** 2
+    assert state((*q, 0.0), 1, with_static(box_slot(*box))) == pytest.approx(expected, rel=1e-12)
+    # the same box with its top-right corner bevelled: the same penalty at q
+    bevel = np.array([1.0, 1.0]) / math.sqrt(2)
+    rows = ([1, 0, x1, -1, 0, -x0, 0, 1, y1, 0, -1, -y0, *bevel, bevel @ (x1, y1) - 0.1 * depth]
+            + NEUTRAL * (ocp.HALFSPACES_PER_OBSTACLE - 5))
+    caps = _caps(rows, 1.0)
+    bevelled = ocp.STATIC.encode(halfspaces=rows, on=1.0, **caps)
+    assert caps["depth"] > 2 * d  # (the bevel moves the centre, so the cap differs a little)
+    expected = 3 * W * (d - d * d / (2 * caps["depth"])) ** 2
+    assert state((*q, 0.0), 1, with_static(bevelled)) == pytest.approx(expected, rel=1e-12)
 
 
 def test_static_switched_off_slot_contributes_zero():
@@ -343,14 +405,16 @@ def test_static_switched_off_slot_contributes_zero():
     # a live slot next to a dead one: only the live one counts
     p = set_row(p, "static", 3, STATIC_SLOT, box_slot(20, 30, 0, 10))
     assert state((5, 5, 0), 1, p) == 0.0
-    assert state((25, 5, 0), 1, p) == pytest.approx(3 * W * 25.0**4, rel=1e-12)
+    assert state((25, 5, 0), 1, p) == pytest.approx(3 * W * capped_product(box_slot(20, 30, 0, 10), (25, 5)),
+                                                    rel=1e-12)
+    assert state((25, 5, 0), 1, p) == pytest.approx(3 * W * 2.5 ** 2, rel=1e-12)  # (D / 2)^2, D = 5
 
 
 def test_static_slots_add_and_the_on_flag_scales():
     a = with_static(box_slot(0, 10, 0, 10))
     both = set_row(a, "static", 1, STATIC_SLOT, box_slot(4, 6, 4, 6, on=2.0))
     single = state((5, 5, 0), 1, a)
-    inner = 3 * W * 2.0 * (1.0 * 1.0) ** 2
+    inner = 3 * W * 2.0 * 0.5 ** 2  # at its centre: (D / 2)^2 with the cap D = 1 m
     assert state((5, 5, 0), 1, both) == pytest.approx(single + inner, rel=1e-12)
 
 
@@ -683,8 +747,10 @@ def test_slot_encodings_place_each_field_by_name():
     assert row.tolist() == [1, 2, 3, 4, 5, 6, 7, 1]  # on defaults to 1
     assert ocp.MOVING.empty(2)[:, ocp.MOVING["semi_axes"]].tolist() == [[1, 1], [1, 1]]
     assert ocp.MOVING.empty(2)[:, ocp.MOVING.offset("on")].tolist() == [0, 0]
-    # half-spaces, scale, on; circle_pad, corner_scale, 4 vertices, margin, vertex_scale
-    assert ocp.STATIC.width == ocp.HALFSPACES_PER_OBSTACLE * ocp.HALFSPACE.width + 2 + 12
+    # half-spaces, scale, depth, inv_depth, on; circle_pad, corner_scale, corner_depth,
+    # corner_inv_depth, 4 vertices, margin, vertex_scale
+    assert ocp.STATIC.width == (ocp.HALFSPACES_PER_OBSTACLE * ocp.HALFSPACE.width + 4 + 4
+                                + 2 * ocp.VERTICES_PER_OBSTACLE + 2)
     assert ocp.STATIC.empty(1)[0, ocp.STATIC.offset("corner_scale")] == 0.0  # hull terms off
     with pytest.raises(ValueError, match="missing"):
         ocp.BOUNDARY.encode(normal=(1, 0))

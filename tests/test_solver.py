@@ -60,13 +60,20 @@ def static_slot(vertices, on=1.0, circle_pad=0.0, margin=None):
     if len(rows) == 3:
         rows = np.r_[rows, rows[:1]]
         verts = np.r_[vertices, vertices[:1]]
-    diam = max(np.linalg.norm(a - b) for a in vertices for b in vertices)
+    spare = ocp.HALFSPACES_PER_OBSTACLE - 4  # neutral rows: normal 0, offset deeper than any cap
+    if margin is not None:
+        rows = rows + np.c_[np.zeros((4, 2)), np.full(4, margin)]
+    rows = np.r_[rows, np.tile([0.0, 0.0, ocp.NEUTRAL_OFFSET], (spare, 1))]
+    c = np.mean(vertices, axis=0)
+    h = rows[:, 2] - rows[:, :2] @ c
+    caps = ocp.hinge_normalisation(h + circle_pad)
+    fields = dict(scale=caps[0], depth=caps[1], inv_depth=caps[2])
     if margin is None:
-        return ocp.STATIC.encode(halfspaces=rows, scale=(2.0 / diam) ** 6, on=on, circle_pad=circle_pad)
-    rows = rows + np.c_[np.zeros((4, 2)), np.full(4, margin)]
-    return ocp.STATIC.encode(halfspaces=rows, scale=(2.0 / diam) ** 6, on=on, circle_pad=circle_pad,
-                             corner_scale=(2.0 / (diam + 2 * margin)) ** 6, vertices=verts,
-                             margin=margin, vertex_scale=1e-4)
+        return ocp.STATIC.encode(halfspaces=rows, on=on, circle_pad=circle_pad, **fields)
+    corner = ocp.hinge_normalisation(h)
+    return ocp.STATIC.encode(halfspaces=rows, on=on, circle_pad=circle_pad, **fields,
+                             corner_scale=corner[0], corner_depth=corner[1], corner_inv_depth=corner[2],
+                             vertices=verts, margin=margin, vertex_scale=1e-4)
 
 
 def ellipse_points(rng, centre, a, b, n, jitter=0.25):

@@ -25,6 +25,10 @@ __all__ = [
     "is_convex",
     "check_simple_polygon",
     "pad_convex",
+    "MITRE_LIMIT",
+    "bevel_halfspaces",
+    "padded_halfspaces",
+    "pad_bevelled",
     "halfspaces",
     "ellipse_polygon",
     "traffic_ellipse",
@@ -386,6 +390,83 @@ def pad_convex(vertices, distance: float) -> np.ndarray:
                 f"shrinking by {-distance:g} m collapses the polygon (edge {bad} flips over)"
             )
     return out
+
+
+#: The farthest a padded polygon may reach from the polygon, as a multiple of the padding: a
+#: corner whose mitre would reach farther (1 / sin(angle / 2) > MITRE_LIMIT, a corner sharper
+#: than 83.6 degrees) gets a bevel, the tangent of the padding's circle at the corner (issue 23:
+#: a seam's sharp corner, or a boat's bow, padded by a mitre became a spike). A rectangle's mitre
+#: (1.41) is kept. With every corner over the limit bevelled, no point of the padded polygon lies
+#: farther than max(MITRE_LIMIT, 1 / cos(45 deg)) = 1.5 x the padding from the polygon: a bevelled
+#: corner's two new corners are at 1 / cos(turn / 4) < 1.41 x.
+MITRE_LIMIT = 1.5
+
+
+def bevel_halfspaces(vertices, limit: float = MITRE_LIMIT) -> tuple[np.ndarray, np.ndarray]:
+    """The bevel half-spaces of a convex polygon's sharp corners (mitre factor over ``limit``).
+
+    Returns (A, b) like :func:`halfspaces`: per bevelled corner, in vertex order, the unit
+    normal halfway between the two edges' normals and ``b = A . vertex``, so that ``b + d``
+    is the tangent of the circle of radius d about the corner. A convex polygon has at most 3
+    corners sharper than 90 degrees, so at most 3 rows.
+    """
+    v = _require_convex_ccw(vertices, "bevel_halfspaces")
+    A, _ = halfspaces(v)
+    rows = []
+    for i in range(len(v)):
+        n1, n2 = A[i - 1], A[i]  # the edges into and out of vertex i
+        half = math.sqrt(max((1.0 + float(n1 @ n2)) / 2.0, 0.0))  # cos of half the turn = sin(angle / 2)
+        if half * limit < 1.0:
+            nb = (n1 + n2) / np.linalg.norm(n1 + n2)
+            rows.append((nb, float(nb @ v[i])))
+    if not rows:
+        return np.zeros((0, 2)), np.zeros(0)
+    return np.array([r[0] for r in rows]) + 0.0, np.array([r[1] for r in rows])
+
+
+def padded_halfspaces(vertices, distance: float, limit: float = MITRE_LIMIT
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """The half-spaces of a convex polygon padded by ``distance`` >= 0 with bevelled sharp
+    corners: every edge moved out by ``distance`` (the rows of :func:`halfspaces`), then the
+    bevels of :func:`bevel_halfspaces`, moved out by ``distance`` too."""
+    distance = _real(distance, "padded_halfspaces distance")
+    if distance < 0:
+        raise ValueError(f"padded_halfspaces pads outward only, got {distance:g}")
+    A, b = halfspaces(vertices)
+    Ab, bb = bevel_halfspaces(vertices, limit)
+    return np.vstack([A, Ab]), np.concatenate([b, bb]) + distance
+
+
+def pad_bevelled(vertices, distance: float, limit: float = MITRE_LIMIT) -> np.ndarray:
+    """A convex polygon padded by ``distance`` >= 0, as :func:`pad_convex` but with a bevel at
+    every corner whose mitre would reach farther than ``limit`` x the distance.
+
+    The result contains the true padding (every point within ``distance``) and lies within
+    1.5 x ``distance`` of the polygon. Without a sharp corner it is ``pad_convex`` itself (the
+    same vertices); each bevel adds one vertex. Counter-clockwise, strictly convex.
+    """
+    out = pad_convex(vertices, distance)
+    if distance <= 0:
+        return out
+    Ab, bb = bevel_halfspaces(vertices, limit)
+    for a, b in zip(Ab, bb + distance):
+        out = _clip_halfplane(out, a, float(b))
+    return out
+
+
+def _clip_halfplane(poly: np.ndarray, a: np.ndarray, b: float) -> np.ndarray:
+    """The part of a convex CCW polygon with a . x <= b (Sutherland-Hodgman, one plane)."""
+    out = []
+    m = len(poly)
+    f = poly @ a - b
+    tol = 1e-12 * max(_scale(poly), 1.0)
+    for i in range(m):
+        p, q, fp, fq = poly[i], poly[(i + 1) % m], f[i], f[(i + 1) % m]
+        if fp <= tol:
+            out.append(p)
+        if (fp < -tol and fq > tol) or (fp > tol and fq < -tol):
+            out.append(p + fp / (fp - fq) * (q - p))
+    return _drop_straight(np.array(out))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -17,6 +17,7 @@ called N times, so generated code holds each piece once instead of one expanded 
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -42,7 +43,13 @@ WEIGHT_NAMES = (
     "stage_psi",  # Q_psi,k: every stage's heading towards eta_f's (the pose reference of a leg)
 )
 
-HALFSPACES_PER_OBSTACLE = 4  # triangles repeat one edge
+# A static slot's half-spaces: a piece's 3 or 4 edges and the bevels of its corners sharper than
+# geometry.MITRE_LIMIT allows (at most 3: issue 23), the rest neutral rows (normal 0, offset
+# NEUTRAL_OFFSET, deeper than any hinge cap: a constant factor of the product). The vertex test
+# takes the piece's own vertices (triangles repeat one).
+HALFSPACES_PER_OBSTACLE = 7
+NEUTRAL_OFFSET = 1e4  # m
+VERTICES_PER_OBSTACLE = 4
 
 
 @dataclass(frozen=True)
@@ -115,16 +122,20 @@ BOUNDARY = SlotEncoding("boundary", (("normal", 2), ("offset", 1), ("on", 1), ("
                                      ("hull_on", 1)),
                         defaults=(("corner_pad", (0.0,)), ("hull_on", (0.0,))))
 #: a static obstacle: HALFSPACES_PER_OBSTACLE half-spaces of the polygon grown by the hull
-#: margin, the circles' size normalisation, on; then the real-hull terms (docs/formulation.md):
-#: ``circle_pad`` m more for the three circles' reference points, the corner term's
-#: normalisation, the polygon's vertices (triangles repeat one), the margin of the vertex test
-#: and its normalisation. ``corner_scale`` and ``vertex_scale`` 0 switch the hull terms off.
+#: margin, the circles' normalisation and hinge cap (:func:`hinge_normalisation`), on; then the
+#: real-hull terms (docs/formulation.md): ``circle_pad`` m more for the three circles' reference
+#: points, the corner term's normalisation and cap, the polygon's vertices (triangles repeat one),
+#: the margin of the vertex test and its normalisation. ``corner_scale`` and ``vertex_scale`` 0
+#: switch the hull terms off.
 STATIC = SlotEncoding("static", (("halfspaces", HALFSPACE.width * HALFSPACES_PER_OBSTACLE),
-                                 ("scale", 1), ("on", 1), ("circle_pad", 1), ("corner_scale", 1),
-                                 ("vertices", 2 * HALFSPACES_PER_OBSTACLE), ("margin", 1),
+                                 ("scale", 1), ("depth", 1), ("inv_depth", 1), ("on", 1),
+                                 ("circle_pad", 1), ("corner_scale", 1), ("corner_depth", 1),
+                                 ("corner_inv_depth", 1),
+                                 ("vertices", 2 * VERTICES_PER_OBSTACLE), ("margin", 1),
                                  ("vertex_scale", 1)),
                       defaults=(("circle_pad", (0.0,)), ("corner_scale", (0.0,)),
-                                ("vertices", (0.0,) * 2 * HALFSPACES_PER_OBSTACLE), ("margin", (0.0,)),
+                                ("corner_depth", (0.0,)), ("corner_inv_depth", (0.0,)),
+                                ("vertices", (0.0,) * 2 * VERTICES_PER_OBSTACLE), ("margin", (0.0,)),
                                 ("vertex_scale", (0.0,))))
 #: a moving obstacle: centre now, velocity, inflated semi-axes, rotation (rad), on
 MOVING = SlotEncoding("moving", (("center", 2), ("velocity", 2), ("semi_axes", 2), ("rotation", 1),
@@ -347,6 +358,33 @@ def _pos(z):
     return cs.fmax(z, 0)
 
 
+def capped_hinge(h, depth, inv_depth):
+    """g(h): the depth h of a point inside one half-space, saturated smoothly at ``depth`` D:
+    min(h, D) - min(h, D)^2 / (2 D) for h > 0 (so g ~ h near the edge, g' = 0 from D on), 0
+    outside. ``inv_depth`` is 1 / D, or 0 with D = 0 (a slot that is off: g = 0, never NaN)."""
+    hc = cs.fmin(_pos(h), depth)
+    return hc - 0.5 * inv_depth * hc * hc
+
+
+def hinge_normalisation(h_centre) -> tuple[float, float, float]:
+    """(scale, depth, inv_depth) of a static slot's product of capped hinges, from the depths
+    h_centre of its half-spaces at the polygon's centre (all > 0).
+
+    A polygon's penalty at q is ``scale * prod_m g(h_m)^2`` (:func:`capped_hinge`). The cap D is
+    the least depth at the centre, so every row farther than D from q counts the same constant
+    D / 2, and ``scale = (D / 2)^(2 - 2M)`` takes those M - 1 constants out: near an edge, away
+    from the polygon's corners, the penalty is g(d)^2 ~ d^2, whatever the polygon's size and
+    however many rows it has (issue 23: a bevel row, or a neutral row, never weakens it). Within
+    D of two edges (a corner) it is their product, as before.
+    """
+    h = np.asarray(h_centre, dtype=float)
+    depth = float(np.min(h))
+    if not (math.isfinite(depth) and depth > 0):
+        raise ValueError(f"hinge_normalisation: the centre must lie inside every half-space, "
+                         f"least depth {depth:g}")
+    return float((depth / 2) ** (2 - 2 * len(h))), depth, 1.0 / depth
+
+
 def angle_distance_sq(a, b):
     """Wrap-safe squared angle distance, 2(1 - cos(a - b)) ~ (a - b)^2 near zero."""
     return 2 * (1 - cs.cos(a - b))
@@ -405,12 +443,13 @@ class Formulation:
                 h = bnd[m, b_b] - bnd[m, b_n] * q[0] - bnd[m, b_n + 1] * q[1]
                 j_b += bnd[m, b_on] * _pos(-h) ** 2
             for n in range(s.n_static):
-                prod = sta[n, s_scale]  # the size normalisation
+                prod = sta[n, s_scale]  # the normalisation
                 pad = sta[n, STATIC.offset("circle_pad")]
+                depth, inv = sta[n, STATIC.offset("depth")], sta[n, STATIC.offset("inv_depth")]
                 for m in range(HALFSPACES_PER_OBSTACLE):
                     o = s_h + h_w * m
                     a_x, a_y, b = sta[n, o + h_n], sta[n, o + h_n + 1], sta[n, o + h_b]
-                    prod = prod * _pos(b + pad - a_x * q[0] - a_y * q[1]) ** 2
+                    prod = prod * capped_hinge(b + pad - a_x * q[0] - a_y * q[1], depth, inv) ** 2
                 j_o += sta[n, s_on] * prod
             for n in range(s.n_moving):
                 cx = mov[n, m_c] + t * mov[n, m_v]
@@ -426,8 +465,8 @@ class Formulation:
     def hull_terms(self, eta, p):
         """The real hull rectangle against the static polygons and the boundary (SX).
 
-        Two tests per polygon, each a product of squared hinges like the circles' term: every
-        hull corner against the polygon's half-spaces (grown by the margin), and every polygon
+        Two tests per polygon: every hull corner against the polygon's half-spaces (grown by the
+        margin), a product of capped hinges like the circles' term, and every polygon
         vertex against the hull rectangle grown by the margin, in the body frame. Together they
         catch every overlap of a corner or a vertex; the circles catch the rest (a long, thin
         pier across the hull's middle). Boundary rows with ``hull_on`` hold the corners inside.
@@ -447,14 +486,16 @@ class Formulation:
             row = sta[n, :]
             on, k_c, k_v = row[STATIC.offset("on")], row[STATIC.offset("corner_scale")], \
                 row[STATIC.offset("vertex_scale")]
+            depth, inv = row[STATIC.offset("corner_depth")], row[STATIC.offset("corner_inv_depth")]
             for q in corners:
                 prod = k_c
                 for m in range(HALFSPACES_PER_OBSTACLE):
                     o = s_h + h_w * m
-                    prod = prod * _pos(row[o + h_b] - row[o + h_n] * q[0] - row[o + h_n + 1] * q[1]) ** 2
+                    h = row[o + h_b] - row[o + h_n] * q[0] - row[o + h_n + 1] * q[1]
+                    prod = prod * capped_hinge(h, depth, inv) ** 2
                 j += on * prod
             margin = row[STATIC.offset("margin")]
-            for i in range(HALFSPACES_PER_OBSTACLE):
+            for i in range(VERTICES_PER_OBSTACLE):
                 vx = row[STATIC.offset("vertices") + 2 * i] - eta[0]
                 vy = row[STATIC.offset("vertices") + 2 * i + 1] - eta[1]
                 dx, dy = c * vx + sn * vy, -sn * vx + c * vy  # the vertex in the body frame

@@ -17,7 +17,17 @@ from shapely.geometry import Point
 from shapely.geometry import Polygon as ShapelyPolygon
 
 from .. import geometry
-from ..ocp import BOUNDARY, HALFSPACE, HALFSPACES_PER_OBSTACLE, MOVING, STATIC, ParamLayout
+from ..ocp import (
+    BOUNDARY,
+    HALFSPACE,
+    HALFSPACES_PER_OBSTACLE,
+    MOVING,
+    NEUTRAL_OFFSET,
+    STATIC,
+    VERTICES_PER_OBSTACLE,
+    ParamLayout,
+    hinge_normalisation,
+)
 from ..planning import planner
 from ..scenario import Harbor, Scenario, Traffic
 from ..sim.world import Snapshot
@@ -51,26 +61,31 @@ class StaticSlots:
         rows, scales = [], []
         for poly, pad, margin in zip(polygons, circle_pads, margins):
             poly = geometry.orient_ccw(np.asarray(poly, float))
-            grown = geometry.pad_convex(poly, margin) if margin > 0 else poly
-            a, b = geometry.halfspaces(grown)
-            verts = poly
-            if len(b) == HALFSPACES_PER_OBSTACLE - 1:  # triangles repeat one edge and one vertex
-                a, b = np.vstack([a, a[:1]]), np.concatenate([b, b[:1]])
-                verts = np.vstack([poly, poly[:1]])
-            if len(b) != HALFSPACES_PER_OBSTACLE:
-                raise ValueError(f"MPC obstacle slots take 3 or 4 edges, got {len(b)}")
+            if len(poly) not in (3, 4):
+                raise ValueError(f"MPC obstacle slots take 3 or 4 edges, got {len(poly)}")
+            # the edges and the bevels of the sharp corners, moved out by the hull margin (the
+            # circles' rows are the same moved out by circle_pad more): no mitre spike, issue 23
+            a, b = geometry.padded_halfspaces(poly, max(margin, 0.0))
+            if len(b) > HALFSPACES_PER_OBSTACLE:
+                raise ValueError(f"MPC obstacle slots take {HALFSPACES_PER_OBSTACLE} half-spaces, "
+                                 f"got {len(b)}")
+            # neutral rows: normal 0 and an offset deeper than any cap, so that their capped
+            # hinges are the constant the normalisation takes out (ocp.hinge_normalisation)
+            spare = HALFSPACES_PER_OBSTACLE - len(b)
+            a = np.vstack([a, np.zeros((spare, 2))])
+            b = np.concatenate([b, np.full(spare, NEUTRAL_OFFSET)])
+            verts = poly if len(poly) == VERTICES_PER_OBSTACLE else np.vstack([poly, poly[:1]])
             c = np.mean(poly, axis=0)
-            h_circle = b + (pad - margin) - a @ c
-            h_corner = b - a @ c
-            scale = float(np.min(h_circle) ** 2 / np.prod(h_circle ** 2))
+            scale, depth, inv_depth = hinge_normalisation(b + (pad - margin) - a @ c)
+            corner = hinge_normalisation(b - a @ c) if hull else (0.0, 0.0, 0.0)
             scales.append(scale)
             half = np.empty((HALFSPACES_PER_OBSTACLE, HALFSPACE.width))
             half[:, HALFSPACE["normal"]] = a
             half[:, HALFSPACE["offset"]] = b[:, None]
             lx, ly = float(hull_half[0]) + margin, float(hull_half[1]) + margin
             rows.append(STATIC.encode(
-                halfspaces=half, scale=scale, circle_pad=pad - margin,
-                corner_scale=float(np.min(h_corner) ** 2 / np.prod(h_corner ** 2)) if hull else 0.0,
+                halfspaces=half, scale=scale, depth=depth, inv_depth=inv_depth, circle_pad=pad - margin,
+                corner_scale=corner[0], corner_depth=corner[1], corner_inv_depth=corner[2],
                 vertices=verts, margin=margin,
                 vertex_scale=float(min(lx, ly) ** 2 / (lx * ly) ** 4) if hull else 0.0))
         self.encoded = np.array(rows).reshape(-1, STATIC.width)
@@ -162,7 +177,7 @@ def mpc_obstacles(harbor: Harbor, scenario: Scenario, padding: float) -> list[np
     """The harbor's convex pieces (``geometry.convex_pieces``: every obstacle's, then the
     notches of a non-convex boundary), padded for the MPC's three circles (:func:`circle_pads`)."""
     pieces = geometry.convex_pieces(harbor).pieces
-    return [geometry.pad_convex(piece, pad) if pad > 0 else geometry.orient_ccw(piece)
+    return [geometry.pad_bevelled(piece, pad) if pad > 0 else geometry.orient_ccw(piece)
             for piece, pad in zip(pieces, circle_pads(pieces, scenario, padding))]
 
 

@@ -243,12 +243,26 @@ def _pad(polygon: np.ndarray, padding: float, within: np.ndarray | None = None) 
     convex polygon to clip the result to (a notch's padding beyond the boundary's hull is
     land either way)."""
     if within is None and geometry.is_convex(polygon):
-        return geometry.pad_convex(polygon, padding)
+        return geometry.pad_bevelled(polygon, padding)  # pad_convex unless a corner is sharp
     grown = Polygon(polygon).buffer(padding, join_style="mitre", mitre_limit=10.0)
+    if padding > 0 and _reach(polygon, grown) > geometry.MITRE_LIMIT * padding * (1 + 1e-9):
+        # a sharp corner's mitre (issue 23): cut by the bevelled padding of the convex pieces,
+        # which holds every point within ``padding`` and nothing beyond 1.5 x (GEOS's own mitre
+        # limit clips at the limit's distance, whose ends reach farther)
+        pieces = [Polygon(geometry.pad_bevelled(p, padding))
+                  for p in geometry.convex_decomposition(polygon)]
+        cut = grown.intersection(shapely.union_all(pieces))
+        grown = cut if cut.geom_type == "Polygon" else grown
     if within is not None:
         clipped = grown.intersection(Polygon(within))  # connected: the notch lies in its hull
         grown = clipped if clipped.geom_type == "Polygon" else grown
     return geometry.orient_ccw(np.asarray(grown.exterior.coords, dtype=float)[:-1])
+
+
+def _reach(polygon: np.ndarray, grown: Polygon) -> float:
+    """m: how far the grown polygon's farthest vertex lies from the polygon."""
+    source = Polygon(polygon)
+    return max(source.distance(Point(*q)) for q in np.asarray(grown.exterior.coords)[:-1])
 
 
 def _is_number(x) -> bool:

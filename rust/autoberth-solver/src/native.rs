@@ -2,7 +2,7 @@
 //!
 //! Same formulation, same parameter layout (constants generated from `ParamLayout`), same
 //! arithmetic as the CasADi functions; tests compare the two at random points. What this adds is
-//! skipping: an obstacle term is a product of squared hinges, so it and its gradient are exactly
+//! skipping: an obstacle term is a product of (capped) hinges, so it and its gradient are exactly
 //! zero as soon as one half-space test fails, and a switched-off slot costs nothing. The CasADi
 //! code evaluates every slot at every stage; this code touches only the terms that are live.
 //!
@@ -354,44 +354,14 @@ fn point_cost(pr: &Params, live: &Index<N_STATIC>, q: [f64; 2], t: f64, g: Optio
             }
         }
     }
-    // static polygons: scale * prod_m [h_m]_+^2, zero unless q is inside every half-space
+    // static polygons: scale * prod_m g(h_m)^2 (capped hinges), zero unless q is inside every
+    // half-space
     let mut jo = 0.0;
-    'slots: for n in live.iter() {
+    for n in live.iter() {
         let s = &p[OFF_STATIC + n * STATIC_WIDTH..OFF_STATIC + (n + 1) * STATIC_WIDTH];
-        // half-space m: normal at s[hs(m) + HALFSPACE_NORMAL..], offset at s[hs(m) + HALFSPACE_OFFSET]
-        let hs = |m: usize| STATIC_HALFSPACES + m * HALFSPACE_WIDTH;
-        let pad = s[STATIC_CIRCLE_PAD];
-        let mut h = [0.0; HALFSPACES_PER_OBSTACLE];
-        for m in 0..HALFSPACES_PER_OBSTACLE {
-            let o = hs(m);
-            let hm = s[o + HALFSPACE_OFFSET] + pad - s[o + HALFSPACE_NORMAL] * q[0]
-                - s[o + HALFSPACE_NORMAL + 1] * q[1];
-            if hm <= 0.0 {
-                continue 'slots;
-            }
-            h[m] = hm;
-        }
-        let on = s[STATIC_ON];
-        let scale = s[STATIC_SCALE];
-        let mut prod = scale;
-        for m in 0..HALFSPACES_PER_OBSTACLE {
-            prod *= h[m] * h[m];
-        }
-        jo += on * prod;
-        if want {
-            // d prod / d q = sum_m prod * 2 / h_m * (-a_m), written without dividing by h_m
-            for m in 0..HALFSPACES_PER_OBSTACLE {
-                let mut others = scale;
-                for l in 0..HALFSPACES_PER_OBSTACLE {
-                    if l != m {
-                        others *= h[l] * h[l];
-                    }
-                }
-                let d = w[W_OBSTACLE] * on * others * 2.0 * h[m];
-                gx -= d * s[hs(m) + HALFSPACE_NORMAL];
-                gy -= d * s[hs(m) + HALFSPACE_NORMAL + 1];
-            }
-        }
+        let weight = w[W_OBSTACLE] * s[STATIC_ON];
+        let caps = (s[STATIC_SCALE], s[STATIC_DEPTH], s[STATIC_INV_DEPTH]);
+        jo += s[STATIC_ON] * polygon_term(s, q, s[STATIC_CIRCLE_PAD], caps, weight, &mut [&mut gx, &mut gy], want);
     }
     // moving ellipses: [1 - (along/a)^2 - (across/b)^2]_+^2 around the predicted centre
     let mut jd = 0.0;
@@ -422,36 +392,51 @@ fn point_cost(pr: &Params, live: &Index<N_STATIC>, q: [f64; 2], t: f64, g: Optio
     w[W_OBSTACLE] * jo + w[W_BOUNDARY] * jb + w[W_MOVING] * jd
 }
 
-/// Product-of-squared-hinges term `scale * prod_m [h_m]_+^2` of the static slot `s`'s
-/// half-spaces at point q; adds `weight * d/dq` into g. Zero (and no gradient) unless q is
-/// inside every half-space.
+/// g(h) = min(h, D) - min(h, D)^2 / (2 D) for h > 0, and g'(h) (`ocp.capped_hinge`).
 #[inline]
-fn polygon_term(s: &[f64], q: [f64; 2], scale: f64, weight: f64, g: &mut [f64; 2], want: bool) -> f64 {
+fn capped_hinge(h: f64, depth: f64, inv_depth: f64) -> (f64, f64) {
+    let hc = h.min(depth);
+    let g = hc - 0.5 * inv_depth * hc * hc;
+    (g, if h < depth { 1.0 - inv_depth * hc } else { 0.0 })
+}
+
+/// Product-of-capped-hinges term `scale * prod_m g(h_m)^2` of the static slot `s`'s
+/// half-spaces, moved out by `pad`, at point q, with `(scale, depth, inv_depth)` = `caps`; adds
+/// `weight * d/dq` into g. Zero (and no gradient) unless q is inside every half-space.
+#[inline]
+fn polygon_term(s: &[f64], q: [f64; 2], pad: f64, caps: (f64, f64, f64), weight: f64, g: &mut [&mut f64; 2], want: bool) -> f64 {
+    let (scale, depth, inv_depth) = caps;
     let hs = |m: usize| STATIC_HALFSPACES + m * HALFSPACE_WIDTH;
-    let mut h = [0.0; HALFSPACES_PER_OBSTACLE];
+    let mut gm = [0.0; HALFSPACES_PER_OBSTACLE];
+    let mut dgm = [0.0; HALFSPACES_PER_OBSTACLE];
     for m in 0..HALFSPACES_PER_OBSTACLE {
         let o = hs(m);
-        let hm = s[o + HALFSPACE_OFFSET] - s[o + HALFSPACE_NORMAL] * q[0] - s[o + HALFSPACE_NORMAL + 1] * q[1];
+        let hm = s[o + HALFSPACE_OFFSET] + pad - s[o + HALFSPACE_NORMAL] * q[0] - s[o + HALFSPACE_NORMAL + 1] * q[1];
         if hm <= 0.0 {
             return 0.0;
         }
-        h[m] = hm;
+        (gm[m], dgm[m]) = capped_hinge(hm, depth, inv_depth);
     }
     let mut prod = scale;
     for m in 0..HALFSPACES_PER_OBSTACLE {
-        prod *= h[m] * h[m];
+        prod *= gm[m] * gm[m];
     }
     if want {
+        // d prod / d q = sum_m (prod over l != m) * 2 g_m g'_m * (-a_m), without dividing by g_m;
+        // a row at or beyond the cap has g' = 0
         for m in 0..HALFSPACES_PER_OBSTACLE {
+            if dgm[m] == 0.0 {
+                continue;
+            }
             let mut others = scale;
             for l in 0..HALFSPACES_PER_OBSTACLE {
                 if l != m {
-                    others *= h[l] * h[l];
+                    others *= gm[l] * gm[l];
                 }
             }
-            let d = weight * others * 2.0 * h[m];
-            g[0] -= d * s[hs(m) + HALFSPACE_NORMAL];
-            g[1] -= d * s[hs(m) + HALFSPACE_NORMAL + 1];
+            let d = weight * others * 2.0 * gm[m] * dgm[m];
+            *g[0] -= d * s[hs(m) + HALFSPACE_NORMAL];
+            *g[1] -= d * s[hs(m) + HALFSPACE_NORMAL + 1];
         }
     }
     prod
@@ -482,15 +467,17 @@ fn hull_cost(pr: &Params, live: &Index<N_STATIC>, eta: &[f64; 3], (sn, c): (f64,
         let on = s[STATIC_ON];
         let k_c = s[STATIC_CORNER_SCALE];
         if k_c != 0.0 {
+            let caps = (k_c, s[STATIC_CORNER_DEPTH], s[STATIC_CORNER_INV_DEPTH]);
             for i in 0..4 {
-                j += on * polygon_term(s, corners[i], k_c, wh * on, &mut gq[i], want);
+                let [gx, gy] = &mut gq[i];
+                j += on * polygon_term(s, corners[i], 0.0, caps, wh * on, &mut [gx, gy], want);
             }
         }
         let k_v = s[STATIC_VERTEX_SCALE];
         if k_v != 0.0 {
             let m = s[STATIC_MARGIN];
             let (lx, ly) = (hx + m, hy + m);
-            for i in 0..HALFSPACES_PER_OBSTACLE {
+            for i in 0..VERTICES_PER_OBSTACLE {
                 let vx = s[STATIC_VERTICES + 2 * i] - eta[0];
                 let vy = s[STATIC_VERTICES + 2 * i + 1] - eta[1];
                 let dx = c * vx + sn * vy;
