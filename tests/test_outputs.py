@@ -292,3 +292,26 @@ def test_plot_functions_return_their_objects():
     assert plot_map(ax, run.scenario, run.padded_obstacles, run.padded_boundary) is ax
     assert plot_map(ax, run.scenario) is ax
     assert ax.get_aspect() == 1.0
+
+
+def test_transit_speed_counts_open_water_transit_steps_only():
+    """Issue 23, item 6: the mean speed over ground in ``transit`` mode with the hull >= 3 m from
+    everything. The synthetic run sails at 1 m/s along y = 26, which passes the obstacle's side
+    (y = 30) 2.05 m from the hull, and the first 10 steps are labelled ``staging``."""
+    import dataclasses
+
+    from autoberth.outputs.metrics import TRANSIT_CLEARANCE, clearance_series
+
+    run = make_run(y=26.0, traffic=False)
+    steps = len(run.solve_ms)
+    run = dataclasses.replace(run, modes=["staging"] * 10 + ["transit"] * (steps - 10))
+    total, _ = clearance_series(run)
+    m = compute_metrics(run)
+    open_rows = [k for k in range(10, steps) if total[k] >= TRANSIT_CLEARANCE]
+    assert 0 < len(open_rows) < steps - 10  # abeam of the obstacle: those transit rows do not count
+    assert m["transit_time_s"] == pytest.approx(len(open_rows) * DT)
+    assert m["transit_speed_mps"] == pytest.approx(1.0)  # every counted row sails at 1 m/s
+    assert m["transit_speed_ratio"] == pytest.approx(1.0 / run.scenario.harbor.speed_limit)
+    # a run that never leaves staging has no transit speed
+    still = compute_metrics(dataclasses.replace(run, modes=["staging"] * steps))
+    assert still["transit_speed_mps"] is None and still["transit_time_s"] == 0.0

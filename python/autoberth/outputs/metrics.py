@@ -195,6 +195,28 @@ def _top_speed(run: RunResult, nu: np.ndarray) -> float | None:
     return _num(np.max(np.hypot(vel[:, 0], vel[:, 1]))) if len(vel) else None
 
 
+#: m: a row counts as open water for the transit speed when the hull is this far from everything
+TRANSIT_CLEARANCE = 3.0
+
+
+def transit_speed(run: RunResult, total: np.ndarray, nu: np.ndarray) -> dict:
+    """The mean speed over ground on the route's legs in open water (issue 23, item 6): over the
+    steps in ``transit`` mode whose row has the hull at least :data:`TRANSIT_CLEARANCE` from
+    everything (``total``, the clearance series), the measured (u, v) when the plant reports it,
+    else the commands. ``transit_speed_mps`` None when there is no such step; ``..._ratio`` is it
+    over the harbor's speed limit."""
+    modes = list(getattr(run, "modes", []))
+    measured = np.asarray(getattr(run, "nu_actual", np.zeros((0, 3))), dtype=float).reshape(-1, 3)
+    vel = measured if len(measured) == len(nu) else nu
+    n = min(len(modes), len(total), len(vel))
+    rows = [k for k in range(n) if modes[k] == "transit" and total[k] >= TRANSIT_CLEARANCE]
+    if not rows:
+        return {"transit_speed_mps": None, "transit_speed_ratio": None, "transit_time_s": 0.0}
+    speed = float(np.mean(np.hypot(vel[rows, 0], vel[rows, 1])))
+    return {"transit_speed_mps": speed, "transit_speed_ratio": speed / float(run.scenario.harbor.speed_limit),
+            "transit_time_s": float(len(rows) * run.dt)}
+
+
 def compute_metrics(run: RunResult, clearances: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
     """The ``metrics.json`` dictionary of one run.
 
@@ -257,6 +279,7 @@ def compute_metrics(run: RunResult, clearances: tuple[np.ndarray, np.ndarray] | 
                    for e in getattr(run, "events", [])],
         "top_speed_mps": _top_speed(run, nu),
         "speed_limit_mps": _num(sc.harbor.speed_limit),
+        **{k: _num(v) for k, v in transit_speed(run, total, nu).items()},
         "min_margin_clearance_m": _num(np.min(margin_series(run))) if len(t) else None,
         "min_clearance_swept_m": swept_min_clearance(run),
         "settle": {"started_s": _num(getattr(run, "settle_started_s", None)),

@@ -160,8 +160,8 @@ COLUMNS = (
     "max_abs_nu_u", "max_abs_nu_v", "max_abs_nu_r",
     "max_abs_accel_u", "max_abs_accel_v", "max_abs_accel_r",
     "replans", *(f"time_in_mode_s_{m}" for m in _MODES), "time_held_s", "events_count",
-    "top_speed_mps", "speed_limit_mps", "min_margin_clearance_m", "min_clearance_swept_m",
-    "settle_started_s", "settle_held_s",
+    "top_speed_mps", "speed_limit_mps", "transit_speed_mps", "transit_speed_ratio", "transit_time_s",
+    "min_margin_clearance_m", "min_clearance_swept_m", "settle_started_s", "settle_held_s",
     # derived here
     "cross_track_rms_m", "cross_track_max_m",
     "accel_rms_ms2", "accel_max_ms2", "yaw_accel_rms_rads2", "yaw_accel_max_rads2",
