@@ -442,7 +442,22 @@ class Controller:
 
     @property
     def log(self) -> list[dict]:
+        """The controller's events (``{"t", "event", "detail"}``): modes, re-plans, holds."""
         return self.supervisor.log
+
+    @property
+    def verdict(self) -> str | None:
+        """Why the run cannot dock ("stuck", "boxed_in"), or None while it can."""
+        return self.supervisor.verdict
+
+    @property
+    def replans(self) -> int:
+        return self.supervisor.replans
+
+    @property
+    def time_held(self) -> float:
+        """s spent holding station (no path)."""
+        return self.supervisor.time_held
 
     @property
     def failures(self) -> int:

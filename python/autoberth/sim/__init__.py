@@ -137,7 +137,10 @@ def run(scenario: Scenario, controller, plant, world, *, record_predictions: boo
 
     Parameters
     ----------
-    controller : ``autoberth.control.mpc.Controller`` (its config gives dt and the docked thresholds).
+    controller : ``autoberth.control.mpc.Controller``, used through its interface only: its
+        config (dt, the docked thresholds), ``step``, ``form``, ``map``, ``path``,
+        ``predicted_poses`` and the run's record (``verdict``, ``log``, ``replans``,
+        ``time_held``, ``failures``, ``fallbacks``).
     plant : a ``autoberth.plants.Plant`` with the controller's dt.
     world : ``autoberth.sim.world.World`` (the true traffic and harbor).
     progress : optional callable(t, time_limit) for progress bars.
@@ -193,7 +196,7 @@ def run(scenario: Scenario, controller, plant, world, *, record_predictions: boo
         if settle_since is not None and t_next - settle_since >= scenario.goal.settle_time - 1e-9:
             reason, is_docked = "docked", True
             break
-        verdict = controller.supervisor.verdict
+        verdict = controller.verdict
         if verdict is not None:
             reason = verdict
             break
@@ -201,7 +204,6 @@ def run(scenario: Scenario, controller, plant, world, *, record_predictions: boo
             reason = plant.stop_reason
             break
     nus.append(np.zeros(3))
-    sup = controller.supervisor
     return RunResult(
         scenario=scenario, solver=getattr(controller.solver, "name", "custom"), plant=plant.name,
         dt=dt, t=np.array(ts), eta=np.array(etas), nu=np.array(nus),
@@ -210,9 +212,9 @@ def run(scenario: Scenario, controller, plant, world, *, record_predictions: boo
         padded_obstacles=list(controller.map.planner_map.obstacles),
         padded_boundary=controller.map.planner_map.boundary,
         predictions=preds, reason=reason, traffic_log=traffic_log, harbor_log=harbor_log,
-        events=sorted(events + sup.log + list(getattr(plant, "events", [])), key=lambda e: e["t"]),
-        replans=sup.replans,
-        time_held_s=sup.time_held, solver_iterations=np.array(iters, dtype=int), modes=modes,
+        events=sorted(events + controller.log + list(getattr(plant, "events", [])), key=lambda e: e["t"]),
+        replans=controller.replans,
+        time_held_s=controller.time_held, solver_iterations=np.array(iters, dtype=int), modes=modes,
         nu_actual=np.array(nu_actual, float).reshape(-1, 3),
         plant_stats=plant.stats() if callable(getattr(plant, "stats", None)) else {},
         eta_measured=np.array(seen), settle_started_s=settle_since if is_docked else None)
