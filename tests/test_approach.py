@@ -179,7 +179,7 @@ def test_a_long_hold_ends_the_run_as_boxed_in(small):
     config = MpcConfig()
     sup = Supervisor(small, config, plan_route(small, small.harbor, small.start))
     eta = np.asarray(small.start, float)
-    sup._hold(_snap(0.0, eta), "every way blocked (test)")
+    sup.hold(_snap(0.0, eta), "every way blocked (test)")
     t = 0.0
     while sup.verdict is None and t < 300:
         assert sup.targets(_snap(t, eta)).mode is Mode.HOLD

@@ -8,6 +8,7 @@ import pytest
 from autoberth.api import simulate
 from autoberth.control.mpc import Controller, MpcConfig
 from autoberth.control.supervisor import Mode, Route, Supervisor
+from autoberth.control.targets import remaining
 from autoberth.outputs.metrics import compute_metrics
 from autoberth.plants import KinematicPlant
 from autoberth.scenario import load_scenario
@@ -311,7 +312,7 @@ def test_a_lagging_boat_moves_over_for_an_overtaking_vessel_and_back_once_it_is_
                    heading=float(h))
     sup3, tg3 = targets((wide,))
     assert -40.0 < tg3.lane_offset < 0.0
-    assert sup3._free.covers(LineString(tr.window(0.0, 8, sup3.lookahead / 7, tg3.lane_offset)))
+    assert sup3.waters.free.covers(LineString(tr.window(0.0, 8, sup3.reach.lookahead / 7, tg3.lane_offset)))
 
 
 
@@ -343,12 +344,14 @@ def test_a_lagging_boat_moves_out_of_the_band_a_head_on_vessel_sweeps(small):
         if sup is None:
             sup = Supervisor(small, cfg, route, vessel_axes=spec.mpc_axes)
             if straight:  # this harbor's transit is 30 m long: the band as if it ran on straight
-                sup._straight_ahead = lambda dist: True
+                sup.keep_clear.straight_ahead = lambda tracker, s, dist, transit_left: True
         return sup, sup.targets(Snapshot(t=t, eta=np.array([*here, h]), nu=cruise, traffic=traffic))
 
     # here the path turns to the berth 30 m ahead: a vessel met beyond that is no reason to move
     assert targets((vessel(40.0, 1.0),), straight=False)[1].lane_offset == 0.0
-    assert targets((vessel(40.0, 1.0),), straight=False)[0]._straight_ahead(20.0)
+    sup = targets((vessel(40.0, 1.0),), straight=False)[0]
+    assert sup.keep_clear.straight_ahead(sup.route.tracker, sup.s, 20.0,
+                                         remaining(sup.route, sup.s, sup.staged) - sup.reach.approach)
     b = spec.mpc_axes(vessel(40.0, 0.0))[1]
     sup, tg = targets((vessel(40.0, 1.0),))  # 1 m to port of the line: starboard is the smaller move
     assert tg.lane_offset == pytest.approx(1.0 - b)
@@ -357,9 +360,9 @@ def test_a_lagging_boat_moves_out_of_the_band_a_head_on_vessel_sweeps(small):
     # dead ahead: starboard, unless the free water does not allow all of it (here, near the
     # harbor's edge, it allows only part: then the other way)
     sup0, tg0 = targets((vessel(40.0, 0.0),))
-    fits = sup0._free_offset(-b) == -b
+    fits = sup0.keep_clear.free_offset(-b, sup0.waters.free, sup0.route.tracker, sup0.s) == -b
     assert tg0.lane_offset == pytest.approx(-b if fits else b)
-    sup0._free = None  # open water
+    sup0.waters.free = None  # open water
     assert sup0.targets(Snapshot(t=0.25, eta=np.array([*here, h]), nu=cruise,
                                  traffic=(vessel(40.0, 0.0),))).lane_offset == pytest.approx(-b)
     # drifting across while it passes: the band is where its zone is at the bow and at the stern

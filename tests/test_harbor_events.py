@@ -102,16 +102,16 @@ def test_the_supervisors_free_water_sees_a_new_obstacle():
     inside = Point(22.0, 42.0)
     start = np.asarray(sc.start, float)
     sup.targets(Snapshot(t=0.0, eta=start, nu=np.zeros(3), harbor=sc.harbor))
-    assert sup._free.contains(inside)
-    before = sup._free
+    assert sup.waters.free.contains(inside)
+    before = sup.waters.free
     sup.targets(Snapshot(t=0.25, eta=start, nu=np.zeros(3), harbor=sc.harbor))
-    assert sup._free is before  # the same harbor: not computed again
+    assert sup.waters.free is before  # the same harbor: not computed again
     barge = _with(sc.harbor, _square(20.0, 40.0, 4.0), "barge")
     sup.targets(Snapshot(t=0.5, eta=start, nu=np.zeros(3), harbor=barge))
-    assert not sup._free.contains(inside)
-    changed = sup._free
+    assert not sup.waters.free.contains(inside)
+    changed = sup.waters.free
     sup.targets(Snapshot(t=0.75, eta=start, nu=np.zeros(3), harbor=barge))
-    assert sup._free is changed
+    assert sup.waters.free is changed
 
 
 def test_the_turn_back_room_is_checked_on_the_harbor_in_force():
@@ -119,9 +119,9 @@ def test_the_turn_back_room_is_checked_on_the_harbor_in_force():
     sup = _supervisor(sc)
     eta = np.asarray(sc.start, float)  # (12, 15) heading east: room to turn in the open harbor
     sup.targets(Snapshot(t=0.0, eta=eta, nu=np.zeros(3), harbor=sc.harbor))
-    assert sup._turn_room(eta, 0.9 * math.pi, 0.0) is not None
+    assert sup.turn_back.room(eta, 0.9 * math.pi, 0.0, sup.waters.harbor) is not None
     # a float moored 2.5 m off the port side: the hull turning on the spot would sweep over it
     beside = _with(sc.harbor, ((9.0, 19.5), (15.0, 19.5), (15.0, 21.0), (9.0, 21.0)), "float")
     sup = _supervisor(sc)
     sup.targets(Snapshot(t=0.0, eta=eta, nu=np.zeros(3), harbor=beside))
-    assert sup._turn_room(eta, 0.9 * math.pi, 0.0) is None
+    assert sup.turn_back.room(eta, 0.9 * math.pi, 0.0, sup.waters.harbor) is None

@@ -24,6 +24,7 @@ from ..scenario import Harbor, Scenario, Traffic, Vessel
 from ..sim.world import Snapshot
 from ..solvers.base import SolveOutcome, Solver, Status
 from .problem import MpcMap, ProblemSpec, build_map, build_parameters, capped_bounds
+from .situation import Waters
 from .supervisor import Mode, ReplanRequest, Route, Supervisor, Targets
 
 # Tuned on the shipped scenarios (kinematic plant, default sizes).
@@ -398,10 +399,12 @@ class Controller:
         self.form = Formulation(self.config.sizes)
         self.layout = self.form.layout
         self.spec = ProblemSpec.of(scenario, self.config)
-        self.map: MpcMap = build_map(scenario.harbor, scenario)
+        # the one owner of the harbor in force: its MPC map, free water and obstacle outlines
+        self.waters = Waters(scenario, self.config.stopped_speed, build_map)
         route = (Route.from_path(path, scenario) if path is not None  # the one planning call, as `plan`'s
                  else plan_route(scenario, scenario.harbor, scenario.start, buffer=self.config.approach_buffer))
-        self.supervisor = Supervisor(scenario, self.config, route, vessel_axes=self.spec.mpc_axes)
+        self.supervisor = Supervisor(scenario, self.config, route, vessel_axes=self.spec.mpc_axes,
+                                     waters=self.waters)
         v = scenario.vessel
         self.keeper = PlanKeeper(solver, self.form, v.nu_min, v.nu_max, self.config.stop_decel)
 
@@ -420,15 +423,14 @@ class Controller:
         return self.supervisor.targets(snap)
 
     def _replan_if_asked(self, snap: Snapshot) -> None:
-        """A new map when the harbor changed; a new route when the supervisor asks for one."""
-        changed = False
-        if snap.harbor is not None and snap.harbor is not self.map.harbor:
-            self.map, changed = build_map(snap.harbor, self.scenario), True
+        """Take the snapshot's harbor (a new map when it changed); a new route when the
+        supervisor asks for one."""
+        changed = self.waters.take(snap)
         request: ReplanRequest | None = self.supervisor.replan_request(snap, changed)
         if request is None:
             return
         try:
-            route = plan_route(self.scenario, self.map.harbor, snap.eta, snap.traffic, request.avoid,
+            route = plan_route(self.scenario, self.waters.harbor, snap.eta, snap.traffic, request.avoid,
                                request.exclude, buffer=self.config.approach_buffer)
             error = ""
         except (planner.PlanningError, ValueError) as exc:
@@ -436,6 +438,11 @@ class Controller:
         self.supervisor.replanned(snap, request, route, error)
 
     # -- read-only views --------------------------------------------------------------------
+    @property
+    def map(self) -> MpcMap:
+        """The MPC's map of the harbor in force."""
+        return self.waters.map
+
     @property
     def path(self) -> np.ndarray:
         return self.supervisor.route.path
