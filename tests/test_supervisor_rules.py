@@ -79,6 +79,16 @@ def test_the_thresholds_are_one_frozen_validated_config():
         assert before.startswith("#:"), f"{f.name} has no comment with its unit and reason"
 
 
+def test_the_thresholds_reach_the_supervisor_through_the_mpc_config(small, direct):
+    from autoberth.control.supervisor import Supervisor
+
+    mine = SupervisorConfig(stage_zone=4.0)
+    assert Supervisor(small, MpcConfig(supervisor=mine), direct).cfg is mine
+    assert Supervisor(small, MpcConfig(), direct).cfg == SupervisorConfig()
+    with pytest.raises(ValueError, match="MpcConfig.supervisor must be a SupervisorConfig"):
+        MpcConfig(supervisor={"stage_zone": 4.0})  # type: ignore[arg-type]
+
+
 # -- the harbor in force and the Situation ----------------------------------------------------------
 def test_the_harbor_in_force_has_one_owner_that_recomputes_only_on_a_change(small):
     waters = Waters(small, stopped_speed=0.2, build_map=build_map)

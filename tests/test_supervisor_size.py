@@ -50,3 +50,12 @@ def test_the_mode_machine_is_about_200_lines():
 def test_the_measure_catches_an_oversized_definition(source, kind, limit):
     node = next(n for n in ast.walk(ast.parse(source)) if isinstance(n, kind))
     assert node.end_lineno - node.lineno + 1 > limit
+
+
+def test_the_closed_loop_uses_the_controller_interface_only():
+    """``sim.run`` never reaches into ``controller.supervisor`` (nor any private attribute)."""
+    sim = CONTROL.parent / "sim" / "__init__.py"
+    reached = {n.attr for n in ast.walk(ast.parse(sim.read_text(encoding="utf-8")))
+               if isinstance(n, ast.Attribute) and isinstance(n.value, ast.Name) and n.value.id == "controller"}
+    assert "step" in reached
+    assert "supervisor" not in reached and not any(a.startswith("_") for a in reached), reached

@@ -23,6 +23,7 @@ from ..planning.approach import HULL_BUFFER, plan_approach, route_maps
 from ..scenario import Harbor, Scenario, Traffic, Vessel
 from ..sim.world import Snapshot
 from ..solvers.base import SolveOutcome, Solver, Status
+from .config import SupervisorConfig
 from .problem import MpcMap, ProblemSpec, build_map, build_parameters, capped_bounds
 from .situation import Waters
 from .supervisor import Mode, ReplanRequest, Route, Supervisor, Targets
@@ -108,6 +109,9 @@ class MpcConfig:
     sway_max: float = math.inf
     yaw_rate_max: float = math.inf
     plant: str = "kinematic"  # the plant these settings were derived for (MpcConfig.for_plant)
+    # the supervisor's own thresholds (targets, traffic, progress, turn back, re-planning), each
+    # with its unit and reason; the tunables above are the ones a plant changes
+    supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
 
     def __post_init__(self) -> None:
         for name in ("transit_psi_weight", "final_approach", "docked_speed", "docked_yaw_rate",
@@ -131,6 +135,8 @@ class MpcConfig:
                 raise ValueError(f"MpcConfig.{name} must be a number > 0 (inf: the Vessel's), got {value!r}")
         if len(self.stop_decel) != 3 or not all(math.isfinite(a) and a > 0 for a in self.stop_decel):
             raise ValueError(f"MpcConfig.stop_decel must be 3 finite numbers > 0, got {self.stop_decel!r}")
+        if not isinstance(self.supervisor, SupervisorConfig):
+            raise ValueError(f"MpcConfig.supervisor must be a SupervisorConfig, got {type(self.supervisor).__name__}")
         unknown = set(self.weights) - set(WEIGHT_NAMES)
         if unknown:
             raise ValueError(f"unknown MPC weights: {sorted(unknown)}")
@@ -404,7 +410,7 @@ class Controller:
         route = (Route.from_path(path, scenario) if path is not None  # the one planning call, as `plan`'s
                  else plan_route(scenario, scenario.harbor, scenario.start, buffer=self.config.approach_buffer))
         self.supervisor = Supervisor(scenario, self.config, route, vessel_axes=self.spec.mpc_axes,
-                                     waters=self.waters)
+                                     waters=self.waters, thresholds=self.config.supervisor)
         v = scenario.vessel
         self.keeper = PlanKeeper(solver, self.form, v.nu_min, v.nu_max, self.config.stop_decel)
 

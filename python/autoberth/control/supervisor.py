@@ -70,7 +70,7 @@ class Supervisor:
         (``problem.ProblemSpec.mpc_axes``); needed for ``config.give_way``.
     waters : the owner of the harbor in force (:class:`~autoberth.control.situation.Waters`),
         shared with the controller; default: the supervisor's own.
-    thresholds : the rules' thresholds (default ``SupervisorConfig()``).
+    thresholds : the rules' thresholds (default ``config.supervisor``).
     """
 
     def __init__(self, scenario: Scenario, config, route: Route, vessel_axes=None,
@@ -78,7 +78,7 @@ class Supervisor:
         if config.give_way and vessel_axes is None:
             raise ValueError("MpcConfig.give_way needs vessel_axes (ProblemSpec.mpc_axes)")
         self.scenario, self.config = scenario, config
-        self.cfg = cfg = thresholds if thresholds is not None else SupervisorConfig()
+        self.cfg = cfg = thresholds if thresholds is not None else config.supervisor
         self.dt = config.sizes.dt
         self.reach = Reach.of(scenario, config, cfg)
         self.log: list[dict] = []
@@ -93,7 +93,6 @@ class Supervisor:
         self._hold_pose: np.ndarray | None = None
         self._hold_since: float | None = None
         self._reported: Mode | None = None
-        self._yielding = False  # waiting for a crossing vessel to pass (not being stuck)
         self.lane_offset = 0.0  # m: the lane this step keeps (traffic.KeepClear)
         self._set_route(route)
 
@@ -164,13 +163,13 @@ class Supervisor:
             decel = self.cfg.give_way_decel_share * self.config.stop_decel[0]
             eta_f, nu_ref, surge_max = stop_short(tr, self.s, eta_f, nu_ref, s_stop, decel)
         lane, eta_f = self._lane(sit, mode, eta_f)
-        self._yielding = surge_max < self.scenario.vessel.cruise_speed
+        yielding = surge_max < self.scenario.vessel.cruise_speed  # waiting is not being stuck
         if mode != self._reported:
             if self._reported is not None:
                 self.note(snap.t, "mode", f"{self._reported} -> {mode}")
             self._reported = mode
         self.progress.watch(sit.t, sit.eta, self.to_go(sit.eta), hold_since=self._hold_since,
-                            holding=self._hold_pose is not None, yielding=self._yielding, mode=mode,
+                            holding=self._hold_pose is not None, yielding=yielding, mode=mode,
                             approach=self.route.approach)
         cap = sit.speed_cap if mode is not Mode.HOLD else math.inf
         if mode is not Mode.HOLD:
