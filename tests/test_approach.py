@@ -167,12 +167,12 @@ def test_no_progress_asks_for_another_approach_then_gives_up(small):
             sup.replanned(_snap(t, eta), req, plan_route(small, small.harbor, eta, exclude=req.exclude))
         t += 0.25
     stuck = [e for e in sup.log if e["event"] == "stuck"]
-    assert [r.reason for r in requests] == ["no progress"] * config.max_stuck
+    assert [r.reason for r in requests] == ["no progress"] * config.supervisor.max_stuck
     assert first in requests[0].exclude  # the approach that got stuck is not planned again
     # one event per time without progress, and the last one's verdict
-    assert len(stuck) == config.max_stuck + 2 and sup.verdict == "stuck"
-    assert stuck[-1]["detail"] == f"{config.max_stuck} re-plans made no progress"
-    assert stuck[0]["t"] == pytest.approx(config.stuck_time, abs=0.25)
+    assert len(stuck) == config.supervisor.max_stuck + 2 and sup.verdict == "stuck"
+    assert stuck[-1]["detail"] == f"{config.supervisor.max_stuck} re-plans made no progress"
+    assert stuck[0]["t"] == pytest.approx(config.supervisor.stuck_time, abs=0.25)
 
 
 def test_a_long_hold_ends_the_run_as_boxed_in(small):
@@ -184,7 +184,7 @@ def test_a_long_hold_ends_the_run_as_boxed_in(small):
     while sup.verdict is None and t < 300:
         assert sup.targets(_snap(t, eta)).mode is Mode.HOLD
         t += 0.25
-    assert sup.verdict == "boxed_in" and t == pytest.approx(config.boxed_in_after, abs=0.5)
+    assert sup.verdict == "boxed_in" and t == pytest.approx(config.supervisor.boxed_in_after, abs=0.5)
 
 
 def test_a_contact_between_two_rows_is_caught():

@@ -141,8 +141,8 @@ def test_the_speed_cap_is_the_least_of_the_limit_the_slow_zone_and_the_berthing_
 
 # -- progress -------------------------------------------------------------------------------------------
 def test_no_progress_asks_once_per_stuck_time_then_ends_the_run(small):
-    config, events = MpcConfig(stuck_time=10.0, max_stuck=1), Events()
-    progress = Progress(small, config, SupervisorConfig(), events)
+    config, events = SupervisorConfig(stuck_time=10.0, max_stuck=1), Events()
+    progress = Progress(small, config, events)
     far = np.array([12.0, 15.0, 0.0])
 
     def watch(t, to_go=50.0, **kw):
@@ -161,15 +161,15 @@ def test_no_progress_asks_once_per_stuck_time_then_ends_the_run(small):
     watch(25.5)
     assert progress.verdict == "stuck" and "1 re-plans made no progress" in events.log[-1][2]
     # a hold longer than boxed_in_after
-    boxed = Progress(small, config, SupervisorConfig(), Events())
+    boxed = Progress(small, config, Events())
     boxed.watch(config.boxed_in_after, far, 50.0, hold_since=0.0, holding=True, yielding=False,
                 mode="hold", approach=None)
     assert boxed.verdict == "boxed_in"
 
 
 def test_progress_near_the_berth_leaves_settling_to_the_sim_for_a_while(small):
-    config, events = MpcConfig(), Events()
-    progress = Progress(small, config, SupervisorConfig(), events)
+    config, events = SupervisorConfig(), Events()
+    progress = Progress(small, config, events)
     at_berth = np.asarray(small.goal.pose, float) + np.array([0.5, 0.0, 0.0])
     for t in np.arange(0.0, 2 * config.stuck_time, 1.0):
         progress.watch(t, at_berth, 0.5, hold_since=None, holding=False, yielding=False, mode="approach",
@@ -182,8 +182,8 @@ def test_progress_near_the_berth_leaves_settling_to_the_sim_for_a_while(small):
 
 # -- turn back ------------------------------------------------------------------------------------------
 def test_a_turn_back_starts_only_in_transit_with_room_and_ends_lined_up(small):
-    config, events = MpcConfig(), Events()
-    turn = TurnBack(small, config, SupervisorConfig(), events)
+    events = Events()
+    turn = TurnBack(small, SupervisorConfig(), events)
     eta = np.array([12.0, 15.0, 0.0])
     turn.check(0.0, eta, math.radians(170), in_transit=False, holding=False, harbor=small.harbor)
     turn.check(0.0, eta, math.radians(100), in_transit=True, holding=False, harbor=small.harbor)
@@ -200,7 +200,7 @@ def test_a_turn_back_starts_only_in_transit_with_room_and_ends_lined_up(small):
 
 def test_a_turn_back_without_room_is_deferred_and_checked_again_after_a_while(small):
     events = Events()
-    turn = TurnBack(small, MpcConfig(), SupervisorConfig(turn_room_every=1.0), events)
+    turn = TurnBack(small, SupervisorConfig(turn_room_every=1.0), events)
     eta = np.array([12.0, 15.0, 0.0])
     beside = with_obstacle(small.harbor, ((9.0, 19.5), (15.0, 19.5), (15.0, 21.0), (9.0, 21.0)))
     assert turn.room(eta, 0.9 * math.pi, 0.0, beside) is None
@@ -212,9 +212,9 @@ def test_a_turn_back_without_room_is_deferred_and_checked_again_after_a_while(sm
 
 # -- re-plan policy -------------------------------------------------------------------------------------
 def test_the_replan_policy(small, direct):
-    config = MpcConfig()
-    policy = ReplanPolicy(small, config, SupervisorConfig())
-    progress = Progress(small, config, SupervisorConfig(), Events())
+    config = SupervisorConfig()
+    policy = ReplanPolicy(small, config)
+    progress = Progress(small, config, Events())
     tr = direct.tracker
     on_path = np.array([*tr.point_at(10.0), tr.heading_at(10.0)])
 

@@ -1,8 +1,10 @@
 """The supervisor's thresholds: every distance, time, angle and share its rules decide by.
 
-The tunables a run sets per plant (the slow zone, the re-plan intervals, the progress
-supervision, giving way on or off) are :class:`autoberth.control.mpc.MpcConfig`'s; this one
-holds the supervisor's own thresholds, each with its unit and the reason for it.
+Every threshold the supervisor's rules and targets decide by is a field here, with its unit and
+the reason for it; a controller takes it as ``MpcConfig.supervisor``. What ``MpcConfig`` keeps
+is what ``MpcConfig.for_plant`` changes per plant (the slow zone, the berthing speed, giving way,
+the stop deceleration, the traffic lag), what the problem builder shares (``stopped_speed``), and
+the cost weights the targets set (``transit_psi_weight``, ``point_weight``, ``leg_psi_weight``).
 """
 from __future__ import annotations
 
@@ -17,6 +19,11 @@ class SupervisorConfig:
     """The supervisor's thresholds, each with its unit and reason (see the module docstring)."""
 
     # -- targets ----------------------------------------------------------------------------
+    #: horizons' worth of cruise distance before the berth in which the berth heading rules
+    final_approach: float = 2.0
+    #: m/s^2: the velocity reference brakes to a stop at this rate, reaching zero at the point
+    #: in finite time instead of creeping up to it
+    approach_decel: float = 0.05
     #: m: the shortest terminal lookahead; a target closer than this gives the plan no direction
     min_lookahead: float = 2.0
     #: share of this step's speed cap the terminal target's reach is sized for: a target beyond
@@ -67,6 +74,15 @@ class SupervisorConfig:
     sight_min_ahead: float = 2.0
 
     # -- progress ---------------------------------------------------------------------------
+    #: s without progress (of ``stuck_distance``) before a re-plan with another approach
+    stuck_time: float = 30.0
+    #: m of the distance to go (route left, a heading error counting L/2 per radian) that counts
+    #: as progress
+    stuck_distance: float = 1.0
+    #: no-progress re-plans before the run ends "stuck"
+    max_stuck: int = 3
+    #: s of a hold (no way through) before the run ends "boxed_in"
+    boxed_in_after: float = 150.0
     #: m of path left to the staging point within which the heading error counts as distance
     heading_counts_within: float = 3.0
     #: m from the berth within which settling is the sim's business (no progress supervision)
@@ -75,6 +91,14 @@ class SupervisorConfig:
     near_berth_stuck_times: float = 2.0
 
     # -- turn back --------------------------------------------------------------------------
+    #: deg: in transit, a boat pointing more than this away from its path (after a hard dodge,
+    #: say) stops and turns on the spot: left to itself it may run the rest of the way astern
+    #: and reach the berth the wrong way round
+    turn_back_deg: float = 120.0
+    #: deg: the turn back ends within this of the path's heading
+    turned_back_deg: float = 30.0
+    #: s: a turn that cannot finish is given up, and not retried as long
+    turn_back_timeout: float = 60.0
     #: s between the footprint checks of a turn back that has no room yet
     turn_room_every: float = 1.0
     #: turn_back_timeout's after a turn back began before another may begin
@@ -109,6 +133,16 @@ class SupervisorConfig:
     lane_window_points: int = 8
 
     # -- re-planning ------------------------------------------------------------------------
+    #: s between re-plans (rate limit), map changes excepted
+    replan_min_interval: float = 5.0
+    #: s a stopped vessel must block the path before a re-plan (not one passing by)
+    blocked_persist: float = 2.0
+    #: m of path ahead checked for blocking vessels
+    blocked_lookahead: float = 60.0
+    #: m off the path before a re-plan from where the boat is
+    drift_limit: float = 8.0
+    #: s between re-plan attempts while holding
+    hold_retry: float = 3.0
     #: points along ``MpcConfig.blocked_lookahead`` checked against stopped vessels
     blocked_samples: int = 40
     #: m less than the hull padding by which a stopped vessel's ellipse is grown for the

@@ -51,31 +51,12 @@ class MpcConfig:
     sizes: Sizes = field(default_factory=Sizes)
     weights: Mapping[str, float] = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
     transit_psi_weight: float = 5.0  # Q_psi while transiting, towards the path direction
-    final_approach: float = 2.0  # horizons' worth of cruise distance in which the berth heading rules
     docked_speed: float = 0.05  # m/s: at rest in the berth (then held for goal.settle_time)
     docked_yaw_rate: float = 0.01  # rad/s
     reach_margin: float = 10.0  # m beyond the horizon's reach that obstacles stay in their slots
     stop_decel: tuple[float, float, float] = (0.4, 0.25, 0.15)  # m/s^2, m/s^2, rad/s^2
-    replan_min_interval: float = 5.0  # s between re-plans (rate limit), map changes excepted
-    blocked_persist: float = 2.0  # s a stopped vessel must block the path before a re-plan
-    blocked_lookahead: float = 60.0  # m of path ahead checked for blocking vessels
     stopped_speed: float = 0.2  # m/s: a vessel slower than this counts as stopped
-    drift_limit: float = 8.0  # m off the path before a re-plan
-    hold_retry: float = 3.0  # s between re-plan attempts while holding
-    # In transit, a boat pointing more than turn_back_deg away from its path (after a hard dodge,
-    # say) stops and turns on the spot until within turned_back_deg: left to itself it may run
-    # the rest of the way astern and reach the berth the wrong way round.
-    turn_back_deg: float = 120.0
-    turned_back_deg: float = 30.0
-    turn_back_timeout: float = 60.0  # s: a turn that cannot finish is given up, and not retried as long
-    # Progress supervision: no progress of stuck_distance m (see Supervisor) in stuck_time s asks
-    # for a re-plan with another approach; more than max_stuck of them end the run as "stuck". A
-    # hold longer than boxed_in_after s ends it as "boxed_in".
-    stuck_time: float = 30.0
-    stuck_distance: float = 1.0
-    max_stuck: int = 3
-    boxed_in_after: float = 150.0
-    # Speed caps (Supervisor.speed_cap): a slow zone (clearance d0 m, v0 m/s there, braking at
+    # Speed caps (control.rules.SpeedCaps): a slow zone (clearance d0 m, v0 m/s there, braking at
     # a m/s^2 beyond) and a berthing speed (v0 m/s at the berth, braking at a m/s^2).
     slow_zone: tuple[float, float, float] = (1.5, 0.5, 0.1)
     # None: the slow zone bounds the whole speed. Else, in transit and on the legs,
@@ -85,7 +66,6 @@ class MpcConfig:
     # turn, a turn back) the slow zone bounds the whole speed still.
     slow_zone_along: tuple[float, float, float] | None = None
     berthing: tuple[float, float] = (0.15, 0.05)
-    approach_decel: float = 0.05  # m/s^2: the velocity reference brakes to a stop at this rate
     # m beyond safety_margin the real hull keeps in the approach's checks (staging pose, leg,
     # turn), when some candidate allows it (autoberth.planning.approach): HULL_BUFFER for the kinematic
     # plant, more for a boat that drifts off its plan
@@ -109,16 +89,14 @@ class MpcConfig:
     sway_max: float = math.inf
     yaw_rate_max: float = math.inf
     plant: str = "kinematic"  # the plant these settings were derived for (MpcConfig.for_plant)
-    # the supervisor's own thresholds (targets, traffic, progress, turn back, re-planning), each
-    # with its unit and reason; the tunables above are the ones a plant changes
+    # every threshold of the supervisor's rules and targets (progress, turn back, re-planning,
+    # traffic, targets), each with its unit and reason; the tunables above are the ones a plant
+    # changes, or the problem builder shares
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
 
     def __post_init__(self) -> None:
-        for name in ("transit_psi_weight", "final_approach", "docked_speed", "docked_yaw_rate",
-                     "reach_margin", "replan_min_interval", "blocked_persist", "blocked_lookahead",
-                     "stopped_speed", "drift_limit", "hold_retry", "turn_back_deg", "turned_back_deg",
-                     "turn_back_timeout", "stuck_time", "stuck_distance", "max_stuck", "boxed_in_after",
-                     "approach_decel", "point_weight", "leg_psi_weight", "approach_buffer",
+        for name in ("transit_psi_weight", "docked_speed", "docked_yaw_rate", "reach_margin",
+                     "stopped_speed", "point_weight", "leg_psi_weight", "approach_buffer",
                      "traffic_buffer", "traffic_lag"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):

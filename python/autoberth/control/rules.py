@@ -96,14 +96,14 @@ class SpeedCaps:
 
 
 class Progress:
-    """No progress towards the berth for ``MpcConfig.stuck_time`` s (by ``stuck_distance`` m of
+    """No progress towards the berth for ``SupervisorConfig.stuck_time`` s (by ``stuck_distance`` m of
     the distance to go) asks for a re-plan with another approach (:attr:`pending`); after
     ``max_stuck`` of them, or a hold longer than ``boxed_in_after``, :attr:`verdict` ends the
     run. Waiting (holding, yielding) is not being stuck, and settling in the berth is the sim's
     business for a while."""
 
-    def __init__(self, scenario: Scenario, config, cfg: SupervisorConfig, note: Note):
-        self.scenario, self.config, self.cfg, self.note = scenario, config, cfg, note
+    def __init__(self, scenario: Scenario, cfg: SupervisorConfig, note: Note):
+        self.scenario, self.cfg, self.note = scenario, cfg, note
         self.best: float = math.inf  # the least distance to go on this route
         self.best_t: float | None = None  # when it was reached
         self.near_since: float | None = None  # since when the boat is near the berth
@@ -120,7 +120,7 @@ class Progress:
               yielding: bool, mode: str, approach) -> None:
         """One step: ``to_go`` m still to go (``Supervisor.to_go``) in ``mode`` on ``approach``
         (``planning.approach.Approach``, None: the direct route)."""
-        cfg = self.config
+        cfg = self.cfg
         if holding:
             self.best_t = None  # waiting for the way to clear is not being stuck
             if hold_since is not None and t - hold_since >= cfg.boxed_in_after:
@@ -130,10 +130,10 @@ class Progress:
             self.best_t = None  # waiting for a crossing vessel to pass is not being stuck either
             return
         goal = self.scenario.goal.pose
-        if math.hypot(eta[0] - goal[0], eta[1] - goal[1]) < self.cfg.near_berth:
+        if math.hypot(eta[0] - goal[0], eta[1] - goal[1]) < cfg.near_berth:
             self.best_t = None  # at the berth: settling is the sim's business, for a while
             self.near_since = t if self.near_since is None else self.near_since
-            if t - self.near_since >= self.cfg.near_berth_stuck_times * cfg.stuck_time:
+            if t - self.near_since >= cfg.near_berth_stuck_times * cfg.stuck_time:
                 self.give_up(t, "stuck", f"within 1 m of the berth for {t - self.near_since:.0f} s "
                                          "without settling in it")
             return
@@ -149,7 +149,7 @@ class Progress:
         what = approach.describe() if approach else "direct"
         self.note(t, "stuck", f"no progress for {t - self.best_t:.0f} s ({to_go:.1f} m to go, "
                               f"{mode}, approach {what})")
-        if self.stuck > self.config.max_stuck:
+        if self.stuck > self.cfg.max_stuck:
             self.give_up(t, "stuck", f"{self.stuck - 1} re-plans made no progress")
             return
         if approach is not None:
@@ -170,13 +170,13 @@ class _Turn:
 
 
 class TurnBack:
-    """In transit, a boat pointing more than ``MpcConfig.turn_back_deg`` away from its path
+    """In transit, a boat pointing more than ``SupervisorConfig.turn_back_deg`` away from its path
     stops and turns on the spot until within ``turned_back_deg``, when the real hull has room
     for the turn (:meth:`room`); a turn that cannot finish is given up after
     ``turn_back_timeout`` s and not retried as long."""
 
-    def __init__(self, scenario: Scenario, config, cfg: SupervisorConfig, note: Note):
-        self.scenario, self.config, self.cfg, self.note = scenario, config, cfg, note
+    def __init__(self, scenario: Scenario, cfg: SupervisorConfig, note: Note):
+        self.scenario, self.cfg, self.note = scenario, cfg, note
         self.turn: _Turn | None = None
         self.since = -np.inf  # when the current (or last) turn back began
         self.deferred: tuple[float, str] | None = None  # (when, why) a turn back last had no room
@@ -184,7 +184,7 @@ class TurnBack:
 
     def check(self, t: float, eta, off: float, *, in_transit: bool, holding: bool, harbor: Harbor) -> None:
         """Start or end a turn back; ``off`` rad from the path's heading to the boat's."""
-        cfg = self.config
+        cfg = self.cfg
         if self.turn is not None:
             if abs(off) <= math.radians(cfg.turned_back_deg):
                 why = f"heading {math.degrees(abs(off)):.0f}° off the path"
@@ -197,7 +197,7 @@ class TurnBack:
             self.turn = None
             self.note(t, "turned_back", why)
             return
-        retry_ok = t - self.since >= self.cfg.turn_back_retry_timeouts * cfg.turn_back_timeout
+        retry_ok = t - self.since >= cfg.turn_back_retry_timeouts * cfg.turn_back_timeout
         if not (in_transit and retry_ok and not holding and abs(off) > math.radians(cfg.turn_back_deg)):
             self.deferred = None
             return
@@ -244,11 +244,11 @@ class ReplanRequest:
 class ReplanPolicy:
     """When to plan again: the map changed, a stopped vessel blocks the path ahead, the boat
     drifted off it, or a vessel planned around has left; while holding, a retry every
-    ``MpcConfig.hold_retry`` s; no progress (:class:`Progress`). Rate-limited to one per
+    ``SupervisorConfig.hold_retry`` s; no progress (:class:`Progress`). Rate-limited to one per
     ``replan_min_interval`` s."""
 
-    def __init__(self, scenario: Scenario, config, cfg: SupervisorConfig):
-        self.scenario, self.config, self.cfg = scenario, config, cfg
+    def __init__(self, scenario: Scenario, cfg: SupervisorConfig):
+        self.scenario, self.cfg = scenario, cfg
         self.last = -np.inf  # when the last re-plan was made
         self.blocked_since: float | None = None
         self.avoided: tuple[int, ...] = ()  # traffic the current route plans around
@@ -258,7 +258,7 @@ class ReplanPolicy:
                 lane: float) -> ReplanRequest | None:
         """The re-plan due now, or None; ``tracker`` and ``s``: the path and the boat on it,
         ``lane``: the lane offset kept (m to the left)."""
-        cfg = self.config
+        cfg = self.cfg
         excluded = tuple(progress.excluded)
         if map_changed:
             return ReplanRequest("the harbor changed", stopped, release=True,
@@ -291,7 +291,7 @@ class ReplanPolicy:
 
     def blocking(self, traffic: Sequence[Traffic], stopped: tuple[int, ...], tracker, s: float) -> list[int]:
         """Stopped vessels whose padded true ellipse crosses the path ahead."""
-        ahead = tracker.point_at(np.linspace(s, s + self.config.blocked_lookahead, self.cfg.blocked_samples))
+        ahead = tracker.point_at(np.linspace(s, s + self.cfg.blocked_lookahead, self.cfg.blocked_samples))
         if len(np.unique(ahead, axis=0)) <= 1:
             return []
         line = LineString(ahead)

@@ -25,7 +25,7 @@ Modes (:class:`Mode`):
 - ``turn``: pointing back along the path after a hard dodge: stop and turn on the spot;
 - ``hold``: no path (boxed in): stop within the deceleration limit and keep station.
 
-Progress is supervised: no progress towards the berth for ``MpcConfig.stuck_time`` seconds (by
+Progress is supervised: no progress towards the berth for ``SupervisorConfig.stuck_time`` s (by
 ``stuck_distance`` metres of route, a heading error counting L/2 metres per radian) asks for a
 re-plan from where the boat is with another approach; after ``max_stuck`` of them, or a hold
 longer than ``boxed_in_after``, :attr:`Supervisor.verdict` ends the run (``stuck``,
@@ -84,9 +84,9 @@ class Supervisor:
         self.log: list[dict] = []
         self.waters = waters if waters is not None else Waters(scenario, config.stopped_speed)
         self.caps = SpeedCaps(scenario, config)
-        self.progress = Progress(scenario, config, cfg, self.note)
-        self.turn_back = TurnBack(scenario, config, cfg, self.note)
-        self.replan = ReplanPolicy(scenario, config, cfg)
+        self.progress = Progress(scenario, cfg, self.note)
+        self.turn_back = TurnBack(scenario, cfg, self.note)
+        self.replan = ReplanPolicy(scenario, cfg)
         self.crossing = GiveWay(scenario, config, cfg, vessel_axes, self.note)
         self.keep_clear = KeepClear(scenario, config, cfg, vessel_axes, self.note, self.reach.lookahead)
         self.replans, self.time_held = 0, 0.0

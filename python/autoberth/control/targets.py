@@ -65,7 +65,6 @@ class Reach:
     transit_psi_weight: float  # Q_psi in transit (MpcConfig's)
     point_weight: float  # Q_CTE when the window is one point (MpcConfig's)
     leg_psi_weight: float  # Q_psi,k on a leg and in the staging turn (MpcConfig's)
-    approach_decel: float  # m/s^2: the reference's braking into the berth (MpcConfig's)
     cfg: SupervisorConfig
 
     @classmethod
@@ -74,11 +73,11 @@ class Reach:
         lookahead = max(v.cruise_speed * sizes.horizon * sizes.dt, cfg.min_lookahead)
         astern = max(min(v.cruise_speed, abs(v.surge[0])) * sizes.horizon * sizes.dt, cfg.min_lookahead)
         return cls(vessel=v, goal=np.asarray(scenario.goal.pose, float), lookahead=lookahead,
-                   astern_lookahead=astern, approach=config.final_approach * lookahead,
+                   astern_lookahead=astern, approach=cfg.final_approach * lookahead,
                    horizon_time=sizes.horizon * sizes.dt,
                    base_weights=weights_vector(**config.full_weights()),
                    transit_psi_weight=config.transit_psi_weight, point_weight=config.point_weight,
-                   leg_psi_weight=config.leg_psi_weight, approach_decel=config.approach_decel, cfg=cfg)
+                   leg_psi_weight=config.leg_psi_weight, cfg=cfg)
 
     def weights(self, **changes: float) -> np.ndarray:
         w = dict(zip(WEIGHT_NAMES, self.base_weights))
@@ -90,10 +89,10 @@ class Reach:
         return float(self.base_weights[WEIGHT_NAMES.index("terminal_psi")])
 
     def braking_speed(self, distance: float) -> float:
-        """m/s: the speed from which a constant ``MpcConfig.approach_decel`` deceleration stops
+        """m/s: the speed from which a constant ``SupervisorConfig.approach_decel`` deceleration stops
         in ``distance`` m, so the reference reaches zero at the point in finite time instead of
         creeping up to it."""
-        return math.sqrt(2.0 * self.approach_decel * max(distance, 0.0))
+        return math.sqrt(2.0 * self.cfg.approach_decel * max(distance, 0.0))
 
     def reach_now(self, cap: float) -> float:
         """m the boat can cover over one horizon at ``reach_share`` of this step's speed cap: a
