@@ -167,6 +167,32 @@ def test_no_progress_asks_once_per_stuck_time_then_ends_the_run(small):
     assert boxed.verdict == "boxed_in"
 
 
+def test_a_stuck_boat_names_the_obstacle_it_stopped_beside(small):
+    """Issue 23: the stuck events and the verdict say what the boat stopped beside: the nearest
+    obstacle of the harbor in force (by name when it has one) and its distance from the hull."""
+    config, events = SupervisorConfig(stuck_time=10.0, max_stuck=0), Events()
+    progress = Progress(small, config, events)
+    v = small.vessel
+    # beside the first obstacle's lowest edge, 0.8 m off it
+    obs = np.asarray(small.harbor.obstacles[0], float)
+    x = float(np.mean(obs[:, 0]))
+    eta = np.array([x, float(obs[:, 1].min()) - v.beam / 2 - 0.8, 0.0])
+    hull = geometry.hull_polygon(eta, v.length, v.beam)
+    gaps = geometry.obstacle_clearances(hull, small.harbor)
+    i = int(np.argmin(gaps))
+    assume_wall = geometry.boundary_clearance(hull, small.harbor.boundary)
+    assert gaps[i] < assume_wall  # the obstacle, not the wall, is nearest
+    for t in np.arange(0.0, 10.5, 0.5):
+        progress.watch(t, eta, 40.0, hold_since=None, holding=False, yielding=False, mode="transit",
+                       approach=None, harbor=small.harbor)
+    names = small.harbor.obstacle_names
+    name = names[i] if names and names[i] else f"obstacle {i}"
+    assert progress.verdict == "stuck"
+    assert events.kinds() == ["stuck", "stuck"]
+    for _, _, detail in events.log:
+        assert f"nearest {name}, {gaps[i]:.2f} m from the hull" in detail
+
+
 def test_progress_near_the_berth_leaves_settling_to_the_sim_for_a_while(small):
     config, events = SupervisorConfig(), Events()
     progress = Progress(small, config, events)

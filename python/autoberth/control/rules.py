@@ -117,10 +117,12 @@ class Progress:
         self.best, self.best_t = math.inf, None
 
     def watch(self, t: float, eta, to_go: float, *, hold_since: float | None, holding: bool,
-              yielding: bool, mode: str, approach) -> None:
+              yielding: bool, mode: str, approach, harbor: Harbor | None = None) -> None:
         """One step: ``to_go`` m still to go (``Supervisor.to_go``) in ``mode`` on ``approach``
-        (``planning.approach.Approach``, None: the direct route)."""
+        (``planning.approach.Approach``, None: the direct route); ``harbor`` (the one in force)
+        names the nearest obstacle when the boat is stuck."""
         cfg = self.cfg
+        self._where = (np.asarray(eta, float), harbor)
         if holding:
             self.best_t = None  # waiting for the way to clear is not being stuck
             if hold_since is not None and t - hold_since >= cfg.boxed_in_after:
@@ -147,15 +149,36 @@ class Progress:
         self.stuck += 1
         assert self.best_t is not None  # only after a best
         what = approach.describe() if approach else "direct"
+        near = self.nearest()
         self.note(t, "stuck", f"no progress for {t - self.best_t:.0f} s ({to_go:.1f} m to go, "
-                              f"{mode}, approach {what})")
+                              f"{mode}, approach {what}" + (f"; {near}" if near else "") + ")")
         if self.stuck > self.cfg.max_stuck:
-            self.give_up(t, "stuck", f"{self.stuck - 1} re-plans made no progress")
+            self.give_up(t, "stuck", f"{self.stuck - 1} re-plans made no progress"
+                         + (f"; {near}" if near else ""))
             return
         if approach is not None:
             self.excluded.append(approach.key)
         self.pending = True
         self.best_t = t
+
+    _where: tuple = (None, None)  # the last watched pose and harbor in force
+
+    def nearest(self) -> str:
+        """'nearest boat-1, 0.65 m from the hull' at the last watched pose ('' without a harbor):
+        the obstacle a boat that cannot get on stopped beside."""
+        eta, harbor = self._where
+        if harbor is None or eta is None:
+            return ""
+        v = self.scenario.vessel
+        hull = geometry.hull_polygon(eta, v.length, v.beam)
+        wall = float(geometry.boundary_clearance(hull, harbor.boundary))
+        gaps = geometry.obstacle_clearances(hull, harbor) if harbor.obstacles else np.zeros(0)
+        if not len(gaps) or wall < float(np.min(gaps)):
+            return f"nearest the boundary, {wall:.2f} m from the hull"
+        i = int(np.argmin(gaps))
+        names = harbor.obstacle_names
+        name = names[i] if names and i < len(names) and names[i] else f"obstacle {i}"
+        return f"nearest {name}, {float(gaps[i]):.2f} m from the hull"
 
     def give_up(self, t: float, verdict: str, why: str) -> None:
         if self.verdict is None:

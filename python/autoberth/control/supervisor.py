@@ -170,7 +170,7 @@ class Supervisor:
             self._reported = mode
         self.progress.watch(sit.t, sit.eta, self.to_go(sit.eta), hold_since=self._hold_since,
                             holding=self._hold_pose is not None, yielding=yielding, mode=mode,
-                            approach=self.route.approach)
+                            approach=self.route.approach, harbor=sit.harbor)
         cap = sit.speed_cap if mode is not Mode.HOLD else math.inf
         if mode is not Mode.HOLD:
             nu_ref = np.array([float(np.clip(nu_ref[0], -cap, cap)), float(np.clip(nu_ref[1], -cap, cap)),
