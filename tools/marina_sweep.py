@@ -26,6 +26,7 @@ import re
 import sys
 import time
 from collections import Counter, defaultdict
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -131,6 +132,10 @@ def run(tasks: list[S.Task], workers: int, client) -> list[dict]:
     return [rows[t.index] for t in tasks if t.index in rows]
 
 
+#: (m, deg): the final errors a docked run must be within, as the summary counts them
+SETTLED = ((0.10, 1.0), (0.3, 3.0))
+
+
 def figures(rows: list[dict], tasks: list[S.Task], facts: dict[str, dict]) -> tuple[list[dict], dict]:
     table = []
     for task, row in zip(tasks, rows):
@@ -168,6 +173,14 @@ def figures(rows: list[dict], tasks: list[S.Task], facts: dict[str, dict]) -> tu
                            "time_to_dock_s_median": float(np.median(k["times"])) if k["times"] else None,
                            "outcomes": dict(k["outcomes"].most_common())}
                     for kind, k in sorted(by_kind.items())},
+        # docked and settled within the issue's bars: 0.10 m and 1 deg (kinematic), 0.3 m and 3 deg
+        **{f"settled_within_{d:g}m_{a:g}deg": sum(
+            1 for r in docked if r["final_position_error_m"] is not None
+            and float(r["final_position_error_m"]) <= d and float(r["final_heading_error_deg"]) <= a)
+           for d, a in SETTLED},
+        "contacts": sum(1 for r in table if r["min_clearance_m"] is not None and float(r["min_clearance_m"]) <= 0),
+        "margin_broken": sum(1 for r in table if r["min_margin_clearance_m"] is not None
+                             and float(r["min_margin_clearance_m"]) < 0),
         "stuck_near_boat": sum(1 for r in table if r["outcome"] == "not docked: stuck"
                                and str(r.get("end_nearest", "")).startswith("boat-")),
     }
@@ -184,6 +197,9 @@ def print_summary(summary: dict, wall: float) -> None:
         if what != "docked":
             print(f"  {count:4d}  {what}")
     print(f"  ({summary['stuck_near_boat']} stuck runs ended nearest a moored boat)")
+    print("settled: " + ", ".join(f"{summary[f'settled_within_{m:g}m_{a:g}deg']} within {m:g} m and {a:g} deg"
+                                  for m, a in SETTLED)
+          + f"; {summary['contacts']} with contact, {summary['margin_broken']} under the margin")
     print("by kind:")
     for kind, k in summary["by_kind"].items():
         fails = ", ".join(f"{w} {c}" for w, c in k["outcomes"].items() if w != "docked") or "-"
@@ -205,6 +221,10 @@ def main(argv=None) -> int:
     ap.add_argument("--solver", default="panoc")
     ap.add_argument("--timeout", type=float, default=S.DEFAULT_TIMEOUT_S,
                     help="wall-clock seconds per run (default %(default)g)")
+    ap.add_argument("--weather", action="store_true",
+                    help="random weather for every run (the suite's random_weather of the seed: wind "
+                         f"up to {S.WIND_MAX:g} m/s with gusts, current up to {S.CURRENT_MAX:g} m/s); "
+                         "for the dynamic and CAN plants")
     ap.add_argument("--generate-only", action="store_true", help="write the scenario files and stop")
     args = ap.parse_args(argv)
     try:
@@ -213,6 +233,8 @@ def main(argv=None) -> int:
         ap.error(f"--seeds: expected A:B or a comma list of integers, got {args.seeds!r}")
     if not seeds or args.workers < 1:
         ap.error("no seeds" if not seeds else "--workers must be >= 1")
+    if args.weather and args.plant == "kinematic":
+        ap.error("--weather: the kinematic plant models no wind or current (use --plant dynamic)")
     t0 = time.perf_counter()
     folder = args.out / "scenarios"
     if folder.exists():
@@ -230,6 +252,9 @@ def main(argv=None) -> int:
         return 0
     try:
         scenarios, errors = S.collect([folder])
+        if args.weather:
+            scenarios = [replace(sc, environment=S.random_weather(facts[sc.name]["seed"], 0, 0))
+                         for sc in scenarios]
         client = S.connect(args.scheduler) if args.scheduler else None
         tasks = S.make_tasks(scenarios, args.out, solver=args.solver, timeout=args.timeout,
                              plant=args.plant)
@@ -256,6 +281,7 @@ def main(argv=None) -> int:
     summary["wall_s"] = round(wall, 1)
     summary["seeds"] = args.seeds
     summary["plant"] = args.plant
+    summary["weather"] = "random" if args.weather else "calm"
     (args.out / "marinas.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     print_summary(summary, wall)
     return 0 if summary["docked"] == summary["runs"] else 1
