@@ -75,7 +75,7 @@ class MpcConfig:
     # plant) dodges later than it plans. Stopped and moored vessels get none.
     traffic_buffer: float = 0.0
     traffic_lag: float = 0.0
-    # Give way to crossing traffic (Supervisor._give_way): when a vessel crossing the path ahead
+    # Give way to crossing traffic (control.traffic.GiveWay): when a vessel crossing the path ahead
     # will be on it as the boat gets there, the target and the surge ahead brake to a stop short
     # of it (at half stop_decel; backing and crabbing stay free) and the boat waits until it has
     # passed, rather than racing it across. Off for the kinematic plant, which dodges as it
