@@ -51,7 +51,9 @@ def test_docks_without_contact(name):
 def test_after_a_hard_dodge_the_boat_turns_back_instead_of_running_astern(name):
     run, _ = result(name)
     astern = float(np.sum(np.maximum(-run.nu[:-1, 0], 0.0)) * run.dt)
-    assert astern < 10.0, f"{astern:.1f} m astern"  # without turning back: up to 130 m
+    # without turning back: up to 130 m; outnumbered backs 10.0 m away from the ferry and the
+    # overtaker since the MPC keeps harbor.traffic_margin (3 m) from them (7.3 m at 0.5 m)
+    assert astern < 12.0, f"{astern:.1f} m astern"
     kinds = [e["event"] for e in run.events]
     assert kinds.count("turn_back") == kinds.count("turned_back")
     for i, kind in enumerate(kinds):

@@ -23,6 +23,9 @@ Polygon = tuple[tuple[float, float], ...]
 MAX_MAGNITUDE = 1e9  # any number in a scenario file: m, m/s, s or degrees
 MAX_TIME_LIMIT = 86400.0  # s: a day of simulated time
 MAX_SPEED = 100.0  # m/s, for vessel bounds and traffic
+DEFAULT_TRAFFIC_MARGIN = 3.0  # m hull to hull to every moving vessel (harbor.traffic_margin)
+MAX_TRAFFIC_MARGIN = 100.0  # m: a larger margin leaves no harbor navigable
+TRAFFIC_BEHAVIOURS = ("script", "colreg")  # traffic.behaviour
 MAX_FILE_BYTES = 16 * 2**20  # a scenario file larger than this is not a scenario
 DEFAULT_SPEED_LIMIT = 1.54  # m/s: 3 knots, a common marina limit
 APPROACHES = ("auto", "bow", "stern")
@@ -109,9 +112,16 @@ class Harbor:
     obstacle_names: tuple[str | None, ...] = ()  # optional names, same length as obstacles
     speed_limit: float = DEFAULT_SPEED_LIMIT  # m/s over ground, never exceeded (3 knots)
     origin: tuple[float, float] | None = None  # lat, lon (deg) of the local frame's origin
+    traffic_margin: float = DEFAULT_TRAFFIC_MARGIN  # m hull to hull, kept to every moving vessel
 
     def __post_init__(self) -> None:
         _require_positive("harbor.speed_limit", self.speed_limit)
+        tm = self.traffic_margin
+        if isinstance(tm, bool) or not isinstance(tm, (int, float, np.integer, np.floating)) \
+                or not (math.isfinite(tm) and 0 <= tm <= MAX_TRAFFIC_MARGIN):
+            raise FieldError("harbor.traffic_margin",
+                             f"must be a number from 0 to {MAX_TRAFFIC_MARGIN:g} m, got {tm!r}")
+        object.__setattr__(self, "traffic_margin", float(tm))
         if self.origin is not None:
             _require_finite("harbor.origin", self.origin)
             if len(self.origin) != 2:
@@ -190,8 +200,15 @@ class Traffic:
     semi_axes: tuple[float, float]  # m, (along, across) its heading, a >= b not required
     heading: float  # rad, major-axis direction
     name: str | None = None
+    # "script": moves as written (velocity and events); "colreg": also gives way to our boat
+    # when it is the give-way vessel (sim.world), and stands on otherwise
+    behaviour: str = "script"
 
     def __post_init__(self) -> None:
+        if self.behaviour not in TRAFFIC_BEHAVIOURS:
+            raise FieldError("traffic.behaviour", f"must be one of "
+                                                  f"{', '.join(map(repr, TRAFFIC_BEHAVIOURS))}, "
+                                                  f"got {self.behaviour!r}")
         _require_finite("Traffic.center", self.center)
         _require_finite("Traffic.velocity", self.velocity)
         _require_finite("Traffic.heading", self.heading)
@@ -446,10 +463,10 @@ _TOP_KEYS = ("name", "description", "vessel", "harbor", "start", "goal", "traffi
              "environment", "sensors")
 _SENSOR_KEYS = ("position_noise", "heading_noise", "latency", "seed")
 _VESSEL_KEYS = ("length", "beam", "surge", "sway", "yaw_rate", "cruise_speed")
-_HARBOR_KEYS = ("boundary", "obstacles", "safety_margin", "speed_limit", "origin")
+_HARBOR_KEYS = ("boundary", "obstacles", "safety_margin", "speed_limit", "origin", "traffic_margin")
 _GOAL_KEYS = ("pose", "position_tolerance", "heading_tolerance", "time_limit", "approach",
               "settle_time")
-_TRAFFIC_KEYS = ("center", "velocity", "semi_axes", "heading", "name")
+_TRAFFIC_KEYS = ("center", "velocity", "semi_axes", "heading", "name", "behaviour")
 _ENVIRONMENT_KEYS = ("current", "wind", "gusts", "seed")
 _OBSTACLE_KEYS = ("name", "vertices")
 _OBSTACLE_SUPPORT = ("an obstacle added by an event must be convex with 3 or 4 vertices "
@@ -515,6 +532,8 @@ def _parse_harbor(c: _Checker, d: dict) -> Harbor:
         speed_limit=c.number(d, "speed_limit", "harbor.speed_limit", default=DEFAULT_SPEED_LIMIT,
                              positive=True),
         origin=None if "origin" not in d else c.numbers(d, "origin", "harbor.origin", 2),
+        traffic_margin=c.number(d, "traffic_margin", "harbor.traffic_margin",
+                                default=DEFAULT_TRAFFIC_MARGIN),
     )
 
 
@@ -551,7 +570,15 @@ def _parse_traffic(c: _Checker, d, key: str) -> Traffic:
         semi_axes=axes,
         heading=float(np.deg2rad(c.number(d, "heading", f"{key}.heading", default=0.0))),
         name=c.string(d, "name", f"{key}.name", default=None),
+        behaviour=_behaviour(c, d, key),
     )
+
+
+def _behaviour(c: _Checker, d: dict, key: str) -> str:
+    b = c.string(d, "behaviour", f"{key}.behaviour", default="script")
+    if b not in TRAFFIC_BEHAVIOURS:
+        c.fail(f"{key}.behaviour", f"must be one of {', '.join(map(repr, TRAFFIC_BEHAVIOURS))}, got {b!r}")
+    return b
 
 
 def _parse_events(c: _Checker, items: list, harbor: Harbor, traffic: tuple) -> tuple[Event, ...]:

@@ -221,20 +221,24 @@ class ProblemSpec:
     hull_half: tuple[float, float]  # m, L/2 and B/2
     padding: float  # m, R + margin: ellipses are inflated by it
     # a moving vessel (speed >= stopped_speed) is inflated by padding + max(traffic_buffer,
-    # traffic_lag * its speed) (MpcConfig; zero on the kinematic plant)
+    # traffic_lag * its speed, vessel_margin) (MpcConfig's two, zero on the kinematic plant;
+    # vessel_margin: what harbor.traffic_margin asks beyond the safety margin)
     traffic_buffer: float
     traffic_lag: float
     stopped_speed: float
     reach: float  # m the boat can travel over one horizon, plus half a hull length
     reach_margin: float  # m beyond the reach that obstacles stay in their slots
     path_spacing: float  # m between the points of the path window
+    vessel_margin: float = 0.0  # m: harbor.traffic_margin - safety_margin, at least 0
 
     def traffic_margin(self, tr: Traffic) -> float:
-        """m beyond ``padding`` that the ellipse of vessel ``tr`` is inflated by."""
+        """m beyond ``padding`` that the ellipse of vessel ``tr`` is inflated by: for a moving
+        vessel, enough that the hull keeps ``harbor.traffic_margin`` from it (and the plant's
+        buffer, when larger); a stopped one keeps ``safety_margin``, like an obstacle."""
         speed = math.hypot(*tr.velocity)
-        if speed < self.stopped_speed or not (self.traffic_buffer or self.traffic_lag):
+        if speed < self.stopped_speed:
             return 0.0
-        return max(self.traffic_buffer, self.traffic_lag * speed)
+        return max(self.traffic_buffer, self.traffic_lag * speed, self.vessel_margin)
 
     def mpc_axes(self, tr: Traffic) -> tuple[float, float]:
         """The semi-axes of vessel ``tr``'s ellipse as the MPC sees it: inflated to contain the
@@ -253,7 +257,8 @@ class ProblemSpec:
                    stopped_speed=config.stopped_speed,
                    reach=max(abs(v.surge[0]), abs(v.surge[1])) * horizon_time + v.length / 2,
                    reach_margin=config.reach_margin,
-                   path_spacing=max(lookahead * 1.5 / (s.n_path - 1), 0.5))
+                   path_spacing=max(lookahead * 1.5 / (s.n_path - 1), 0.5),
+                   vessel_margin=max(scenario.harbor.traffic_margin - scenario.harbor.safety_margin, 0.0))
 
 
 def build_parameters(snap: Snapshot, targets: Targets, mpc_map: MpcMap, spec: ProblemSpec) -> np.ndarray:

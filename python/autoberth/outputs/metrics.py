@@ -15,6 +15,7 @@ from .. import geometry
 from ..plants.report import metrics_extras
 from ..scenario import Scenario, Traffic
 from ..sim import RunResult
+from .traffic import traffic_metrics
 
 __all__ = [
     "CONTRACT_KEYS",
@@ -267,5 +268,7 @@ def compute_metrics(run: RunResult, clearances: tuple[np.ndarray, np.ndarray] | 
                 if run.plant == "can" else None),
         # the dynamic plant: environment, the EVC rig's tracking, command vs actual velocity
         **metrics_extras(run),
+        # the traffic margin, the closest distance to each vessel, the encounters (outputs.traffic)
+        **traffic_metrics(run, per_vessel),
     }
     return m

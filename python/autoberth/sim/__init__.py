@@ -5,7 +5,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .. import geometry
+from .. import colreg, geometry
 from ..plants import Setpoint
 from ..scenario import Scenario
 from .world import Snapshot
@@ -178,7 +178,7 @@ def run(scenario: Scenario, controller, plant, world, *, record_predictions: boo
         ts.append(t_next)
         etas.append(_true_pose(plant, eta))
         seen.append(eta)
-        events += world.advance(t_next)
+        events += world.advance(t_next, own=(etas[-1], (etas[-1][:2] - etas[-2][:2]) / dt))
         traffic_log.append(world.traffic(t_next))
         harbor_log.append(world.harbor)
         if progress is not None:
@@ -201,6 +201,7 @@ def run(scenario: Scenario, controller, plant, world, *, record_predictions: boo
             reason = plant.stop_reason
             break
     nus.append(np.zeros(3))
+    events += colreg.timeline(scenario, ts, etas, traffic_log).events  # encounter class changes
     sup = controller.supervisor
     return RunResult(
         scenario=scenario, solver=getattr(controller.solver, "name", "custom"), plant=plant.name,

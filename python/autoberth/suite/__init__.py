@@ -107,6 +107,7 @@ from .report import SUMMARY_LABELS, format_value, write_report
 __all__ = [
     "CALM_ON_KINEMATIC",
     "COLUMNS",
+    "ENCOUNTER_COLUMNS",
     "HARD_KILL_GRACE_S",
     "SCORE_WEIGHTS",
     "TIMING_COLUMNS",
@@ -145,6 +146,12 @@ _MODES = tuple(mode.value for mode in Mode)
 _PLANT_KEYS = ("bus", "environment", "rig", "velocity_mismatch")
 _FALLBACKS = ("kept_warm_start", "shifted_plan", "controlled_stop")
 
+#: The columns of a run's closest encounter (the one with the smallest dcpa_m), from
+#: metrics.json's ``traffic[].encounters[]``
+_ENCOUNTER_FIELDS = ("class", "dcpa_predicted_m", "dcpa_m", "first_action_s", "first_action_tcpa_s",
+                     "course_change_deg", "speed_change_pct", "crossed_ahead")
+ENCOUNTER_COLUMNS = ("encounter_vessel", *(f"encounter_{f}" for f in _ENCOUNTER_FIELDS))
+
 #: Every column of suite.csv, in order.
 COLUMNS = (
     "run", "source", "seed", "variant", "status", "failure",
@@ -162,6 +169,9 @@ COLUMNS = (
     "replans", *(f"time_in_mode_s_{m}" for m in _MODES), "time_held_s", "events_count",
     "top_speed_mps", "speed_limit_mps", "min_margin_clearance_m", "min_clearance_swept_m",
     "settle_started_s", "settle_held_s",
+    # traffic (metrics.json's traffic keys; the encounter columns are the closest encounter's)
+    "traffic_margin_m", "min_traffic_clearance_m", "traffic_margin_held", "traffic_margin_broken",
+    "channel_transit_s", "starboard_share", "encounters_count", *ENCOUNTER_COLUMNS,
     # derived here
     "cross_track_rms_m", "cross_track_max_m",
     "accel_rms_ms2", "accel_max_ms2", "yaw_accel_rms_rads2", "yaw_accel_max_rads2",
@@ -419,6 +429,10 @@ def _flatten_metrics(m: dict) -> dict:
             continue
         if key == "events":
             row["events_count"] = len(value)
+        elif key == "traffic_margin_broken":
+            row[key] = "; ".join(value) if value else None
+        elif key == "traffic":
+            row.update(_encounter_columns(value))
         elif key == "min_clearance_per_vessel_m":
             finite = [v for v in value if v is not None]
             row["min_clearance_vessels_m"] = min(finite) if finite else None
@@ -434,6 +448,18 @@ def _flatten_metrics(m: dict) -> dict:
             row.update({f"{key}_{f}": v for f, v in value.items()})
         else:
             row[key] = value
+    return row
+
+
+def _encounter_columns(vessels: list) -> dict:
+    """The closest encounter of a run (smallest ``dcpa_m``) as :data:`ENCOUNTER_COLUMNS`."""
+    found = [(e, v["name"]) for v in vessels for e in v.get("encounters", [])]
+    row: dict[str, object] = {"encounters_count": len(found)}
+    row.update(dict.fromkeys(ENCOUNTER_COLUMNS))
+    if found:
+        e, name = min(found, key=lambda x: math.inf if x[0]["dcpa_m"] is None else x[0]["dcpa_m"])
+        row["encounter_vessel"] = name
+        row.update({f"encounter_{f}": e.get(f) for f in _ENCOUNTER_FIELDS})
     return row
 
 
@@ -765,6 +791,8 @@ def summarize(rows: Sequence[dict]) -> dict:
         "success_rate": len(ok) / len(runs) if runs else None,
         "docked": len(docked),
         "contacts": sum(1 for r in done if r.get("collision")),
+        "traffic_margin_broken": sum(1 for r in done if r.get("traffic_margin_held") is False),
+        "min_traffic_clearance_m_min": _stat(_values(done, "min_traffic_clearance_m"), "min"),
         "final_position_error_m_median": _stat(_values(done, "final_position_error_m"), "median"),
         "final_position_error_m_p95": _stat(_values(done, "final_position_error_m"), "p95"),
         "final_heading_error_deg_median": _stat(_values(done, "final_heading_error_deg"), "median"),
@@ -826,6 +854,10 @@ def write_suite(rows: Sequence[dict], summary: dict, out: str | Path) -> None:
     if failures:
         md += ["", "## Failures", ""]
         md += [f"- `{r['run']}` ({r['source']}): {r['failure']}" for r in failures]
+    broken = [r for r in rows if r.get("traffic_margin_broken")]
+    if broken:
+        md += ["", "## Traffic margin broken", ""]
+        md += [f"- `{r['run']}`: {_md_cell(str(r['traffic_margin_broken']))}" for r in broken]
     (out / "suite.md").write_text("# Suite\n\n" + "\n".join(md) + "\n", encoding="utf-8")
     doc = dict(summary)
     doc["failures"] = [{"run": r["run"], "source": r["source"], "status": r["status"],

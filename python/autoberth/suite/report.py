@@ -25,6 +25,8 @@ SUMMARY_LABELS = (
     ("failed", "failed"),
     ("success_rate", "success rate"),
     ("contacts", "contacts"),
+    ("traffic_margin_broken", "runs that broke the traffic margin"),
+    ("min_traffic_clearance_m_min", "closest moving vessel, hull to hull, min (m)"),
     ("errors", "errors and timeouts"),
     ("scenario_errors", "scenario files that did not load"),
     ("final_position_error_m_median", "final position error median (m)"),
@@ -67,6 +69,9 @@ REPORT_COLUMNS = (
     ("final_position_error_m", "pos err m"),
     ("final_heading_error_deg", "heading err deg"),
     ("min_clearance_m", "min clearance m"),
+    ("min_traffic_clearance_m", "closest vessel m"),
+    ("traffic_margin_broken", "traffic margin broken"),
+    ("encounter_class", "encounter"),
     ("cross_track_rms_m", "cross-track RMS m"),
     ("accel_rms_ms2", "accel RMS m/s²"),
     ("accel_max_ms2", "accel max m/s²"),
@@ -208,6 +213,13 @@ def render_report(rows: Sequence[dict], summary: dict, out: str | Path, title: s
         else:
             parts.append("<p>No picture: the run ended before it had a trajectory.</p>")
         parts.append("</div>")
+    broken = [r for r in rows if r.get("traffic_margin_broken")]
+    if broken:  # docked or not: a run that came closer to a moving vessel than traffic_margin
+        parts.append(f"<h2>Traffic margin broken ({len(broken)})</h2><ul>")
+        parts += [f'<li><b>{_esc(r.get("run", ""))}</b> (margin '
+                  f'{_esc(format_value("m", r.get("traffic_margin_m")))} m): '
+                  f'{_esc(r["traffic_margin_broken"])}</li>' for r in broken]
+        parts.append("</ul>")
     parts += [f"<script>{_SCRIPT}</script>", "</body>", "</html>"]
     return "\n".join(parts) + "\n"
 
