@@ -92,9 +92,45 @@ def _summarize(a) -> int:
         total.update(k["classes"])
     out["classes_total"] = dict(sorted(total.items()))
     print("classes over every run: " + json.dumps(out["classes_total"]))
+    out["by_class"] = _by_class(folder, rows)
+    for cls, figures in out["by_class"].items():
+        print(f"class {cls}: " + json.dumps(figures))
     if a.json:
         Path(a.json).write_text(json.dumps(out, indent=2) + "\n", encoding="utf-8")
     return 0
+
+
+def _by_class(folder: Path, rows: list[dict]) -> dict:
+    """Per encounter class (as classified), the rule figures of its encounters: how many, the
+    closest pass, how many had a first action of ours, how many of those were to starboard, how
+    many were Rule 16's (at TCPA >= 20 s, >= 15 deg or >= 30 % slower), how many kept course and
+    speed (no action), and how many crossed ahead of the other vessel."""
+    acc: dict[str, dict] = defaultdict(lambda: {"encounters": 0, "dcpa_m_min": None, "acted": 0,
+                                                "acted_to_starboard": 0, "rule16_action": 0,
+                                                "kept_course_and_speed": 0, "crossed_ahead": 0})
+    for r in rows:
+        metrics = folder / "runs" / r["run"] / "metrics.json"
+        if not metrics.is_file():
+            continue
+        m = json.loads(metrics.read_text(encoding="utf-8"))
+        for v in m.get("traffic", []):
+            for e in v.get("encounters", []):
+                a = acc[e["class"]]
+                a["encounters"] += 1
+                d = e.get("dcpa_m")
+                if d is not None:
+                    a["dcpa_m_min"] = d if a["dcpa_m_min"] is None else min(a["dcpa_m_min"], d)
+                if e.get("first_action_s") is None:
+                    a["kept_course_and_speed"] += 1
+                else:
+                    a["acted"] += 1
+                    course, speed = e.get("course_change_deg") or 0.0, e.get("speed_change_pct") or 0.0
+                    a["acted_to_starboard"] += course > 0
+                    tcpa = e.get("first_action_tcpa_s")
+                    a["rule16_action"] += bool(tcpa is not None and tcpa >= 20.0
+                                               and (abs(course) >= 15.0 or speed <= -30.0))
+                a["crossed_ahead"] += bool(e.get("crossed_ahead"))
+    return dict(sorted(acc.items()))
 
 
 def main(argv=None) -> int:

@@ -3,7 +3,8 @@ appear or go. The controller sees snapshots of it at the current time and nothin
 
 A vessel with ``behaviour = "colreg"`` also watches our boat (``advance(t, own=...)``): when it
 is the give-way vessel of the encounter (``colreg``: head-on, crossing with us on its starboard
-side, or overtaking us) it alters course, the least of 10°, 20°, ... 90° that gives a CPA of
+side, or overtaking us), once the CPA is ``COLREG_ACT_TCPA`` s away or less, it alters course,
+the least of 5°, 10°, ... 90° that gives a CPA of
 ``traffic_margin + COLREG_EXTRA`` hull to hull (to starboard; an overtaker either way, starboard
 first), or, when no alteration does, slows to half, a quarter, then stops (Rule 8(e)); it
 stands on otherwise. A larger alteration is chosen when the one in force no longer suffices;
@@ -20,7 +21,8 @@ from .. import colreg
 from ..scenario import Event, Harbor, Scenario, Traffic
 
 COLREG_EXTRA = 2.0  # m beyond the traffic margin that a give-way vessel aims its CPA at
-_ALTERATIONS = tuple(range(10, 91, 10))  # degrees a give-way vessel tries, least first
+COLREG_ACT_TCPA = 60.0  # s: a give-way vessel acts once the CPA is this close in time
+_ALTERATIONS = tuple(range(5, 91, 5))  # degrees a give-way vessel tries, least first
 _SLOWER = (0.5, 0.25, 0.0)  # its speed factors when no alteration gives the CPA
 
 
@@ -117,6 +119,9 @@ class World:
                 continue
             if current is not None and self._cpa(tr, current, script, us) >= need:
                 continue
+            pair = tracker.states[0].pair
+            if current is None and pair is not None and pair.tcpa > COLREG_ACT_TCPA:
+                continue  # not yet: it acts when the CPA is a minute away
             choice = self._choose(tr, script, us, need, cls, current)
             if choice == current:
                 continue
