@@ -7,6 +7,7 @@ from dataclasses import replace
 from functools import cache
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from autoberth import geometry
@@ -108,3 +109,31 @@ def test_an_overtaker_that_drives_at_us_breaks_the_margin_and_the_metrics_say_wh
     assert row["encounter_class"] == "being overtaken" and row["encounter_vessel"] == "overtaker"
     html = render_report([row], {}, ROOT / "nowhere")
     assert "Traffic margin broken (1)" in html and "closed by overtaker" in html
+
+
+class _Track:
+    """A straight transit along the channel of scenarios/traffic/ (y from 35 to 75 m)."""
+
+    def __init__(self, y: float, reverse: bool = False):
+        self.dt = 0.25
+        xs = np.arange(105.0, 165.0, 1.4 * self.dt)
+        if reverse:
+            xs = xs[::-1]
+        self.eta = np.column_stack([xs, np.full(len(xs), y), np.full(len(xs), math.pi if reverse else 0.0)])
+        self.t = np.arange(len(xs)) * self.dt
+        self.modes = ["transit"] * (len(xs) - 1)
+        self._harbor = load_scenario(TRAFFIC / "overtaking.toml").harbor
+
+    def harbor_at(self, k):
+        return self._harbor
+
+
+@pytest.mark.parametrize("y, reverse, share", [(45.0, False, 1.0), (65.0, False, 0.0), (65.0, True, 1.0)])
+def test_starboard_share_of_channel_transit(y, reverse, share):
+    from autoberth.colreg import own_velocities
+    from autoberth.outputs.traffic import starboard_share
+
+    run = _Track(y, reverse)
+    got, seconds = starboard_share(run, own_velocities(run.t, run.eta))
+    assert got == share  # eastbound, starboard is south (y < 55); westbound, north
+    assert seconds == pytest.approx((len(run.t) - 1) * run.dt)
