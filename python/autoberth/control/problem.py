@@ -41,8 +41,8 @@ class StaticSlots:
 
     Each slot holds the polygon grown by its hull margin (the corner test's half-spaces), how
     much farther the three circles are padded, the polygon's own vertices and the margin of the
-    vertex test, each term normalised so that it is ~depth^2 (docs/formulation.md: raw products
-    of squared hinges carry the far edges' distances, ~3e8 x depth^2 for a long pier).
+    vertex test, each term normalised so that it is ~depth^2 near an edge (docs/formulation.md:
+    capped hinges; raw products of squared hinges carried the far edges' distances).
 
     Parameters
     ----------
@@ -60,34 +60,9 @@ class StaticSlots:
         margins = [0.0] * n if margins is None else list(margins)
         rows, scales = [], []
         for poly, pad, margin in zip(polygons, circle_pads, margins):
-            poly = geometry.orient_ccw(np.asarray(poly, float))
-            if len(poly) not in (3, 4):
-                raise ValueError(f"MPC obstacle slots take 3 or 4 edges, got {len(poly)}")
-            # the edges and the bevels of the sharp corners, moved out by the hull margin (the
-            # circles' rows are the same moved out by circle_pad more): no mitre spike, issue 23
-            a, b = geometry.padded_halfspaces(poly, max(margin, 0.0))
-            if len(b) > HALFSPACES_PER_OBSTACLE:
-                raise ValueError(f"MPC obstacle slots take {HALFSPACES_PER_OBSTACLE} half-spaces, "
-                                 f"got {len(b)}")
-            # neutral rows: normal 0 and an offset deeper than any cap, so that their capped
-            # hinges are the constant the normalisation takes out (ocp.hinge_normalisation)
-            spare = HALFSPACES_PER_OBSTACLE - len(b)
-            a = np.vstack([a, np.zeros((spare, 2))])
-            b = np.concatenate([b, np.full(spare, NEUTRAL_OFFSET)])
-            verts = poly if len(poly) == VERTICES_PER_OBSTACLE else np.vstack([poly, poly[:1]])
-            c = np.mean(poly, axis=0)
-            scale, depth, inv_depth = hinge_normalisation(b + (pad - margin) - a @ c)
-            corner = hinge_normalisation(b - a @ c) if hull else (0.0, 0.0, 0.0)
-            scales.append(scale)
-            half = np.empty((HALFSPACES_PER_OBSTACLE, HALFSPACE.width))
-            half[:, HALFSPACE["normal"]] = a
-            half[:, HALFSPACE["offset"]] = b[:, None]
-            lx, ly = float(hull_half[0]) + margin, float(hull_half[1]) + margin
-            rows.append(STATIC.encode(
-                halfspaces=half, scale=scale, depth=depth, inv_depth=inv_depth, circle_pad=pad - margin,
-                corner_scale=corner[0], corner_depth=corner[1], corner_inv_depth=corner[2],
-                vertices=verts, margin=margin,
-                vertex_scale=float(min(lx, ly) ** 2 / (lx * ly) ** 4) if hull else 0.0))
+            row = _static_row(geometry.orient_ccw(np.asarray(poly, float)), pad, margin, hull, hull_half)
+            rows.append(row)
+            scales.append(row[STATIC.offset("scale")])
         self.encoded = np.array(rows).reshape(-1, STATIC.width)
         self.rows = self.encoded[:, STATIC["halfspaces"]].reshape(-1, HALFSPACES_PER_OBSTACLE,
                                                                   HALFSPACE.width)
@@ -106,6 +81,35 @@ class StaticSlots:
         idx = list(idx[:n_slots])
         out[: len(idx)] = self.encoded[idx]
         return out
+
+
+def _static_row(poly: np.ndarray, pad: float, margin: float, hull: bool, hull_half) -> np.ndarray:
+    """One static slot (``ocp.STATIC``) for the convex CCW polygon ``poly`` (3 or 4 vertices)."""
+    if len(poly) not in (3, 4):
+        raise ValueError(f"MPC obstacle slots take 3 or 4 edges, got {len(poly)}")
+    # the edges and the bevels of the sharp corners, moved out by the hull margin (the circles'
+    # rows are the same moved out by circle_pad more): no mitre spike, issue 23
+    a, b = geometry.padded_halfspaces(poly, max(margin, 0.0))
+    if len(b) > HALFSPACES_PER_OBSTACLE:
+        raise ValueError(f"MPC obstacle slots take {HALFSPACES_PER_OBSTACLE} half-spaces, got {len(b)}")
+    # neutral rows: normal 0 and an offset deeper than any cap, so that their capped hinges are
+    # the constant the normalisation takes out (ocp.hinge_normalisation)
+    spare = HALFSPACES_PER_OBSTACLE - len(b)
+    a = np.vstack([a, np.zeros((spare, 2))])
+    b = np.concatenate([b, np.full(spare, NEUTRAL_OFFSET)])
+    verts = poly if len(poly) == VERTICES_PER_OBSTACLE else np.vstack([poly, poly[:1]])
+    c = np.mean(poly, axis=0)
+    scale, depth, inv_depth = hinge_normalisation(b + (pad - margin) - a @ c)
+    corner = hinge_normalisation(b - a @ c) if hull else (0.0, 0.0, 0.0)
+    half = np.empty((HALFSPACES_PER_OBSTACLE, HALFSPACE.width))
+    half[:, HALFSPACE["normal"]] = a
+    half[:, HALFSPACE["offset"]] = b[:, None]
+    lx, ly = float(hull_half[0]) + margin, float(hull_half[1]) + margin
+    return STATIC.encode(
+        halfspaces=half, scale=scale, depth=depth, inv_depth=inv_depth, circle_pad=pad - margin,
+        corner_scale=corner[0], corner_depth=corner[1], corner_inv_depth=corner[2],
+        vertices=verts, margin=margin,
+        vertex_scale=float(min(lx, ly) ** 2 / (lx * ly) ** 4) if hull else 0.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -236,20 +240,24 @@ class ProblemSpec:
     hull_half: tuple[float, float]  # m, L/2 and B/2
     padding: float  # m, R + margin: ellipses are inflated by it
     # a moving vessel (speed >= stopped_speed) is inflated by padding + max(traffic_buffer,
-    # traffic_lag * its speed) (MpcConfig; zero on the kinematic plant)
+    # traffic_lag * its speed, vessel_margin) (MpcConfig's two, zero on the kinematic plant;
+    # vessel_margin: what harbor.traffic_margin asks beyond the safety margin)
     traffic_buffer: float
     traffic_lag: float
     stopped_speed: float
     reach: float  # m the boat can travel over one horizon, plus half a hull length
     reach_margin: float  # m beyond the reach that obstacles stay in their slots
     path_spacing: float  # m between the points of the path window
+    vessel_margin: float = 0.0  # m: harbor.traffic_margin - safety_margin, at least 0
 
     def traffic_margin(self, tr: Traffic) -> float:
-        """m beyond ``padding`` that the ellipse of vessel ``tr`` is inflated by."""
+        """m beyond ``padding`` that the ellipse of vessel ``tr`` is inflated by: for a moving
+        vessel, enough that the hull keeps ``harbor.traffic_margin`` from it (and the plant's
+        buffer, when larger); a stopped one keeps ``safety_margin``, like an obstacle."""
         speed = math.hypot(*tr.velocity)
-        if speed < self.stopped_speed or not (self.traffic_buffer or self.traffic_lag):
+        if speed < self.stopped_speed:
             return 0.0
-        return max(self.traffic_buffer, self.traffic_lag * speed)
+        return max(self.traffic_buffer, self.traffic_lag * speed, self.vessel_margin)
 
     def mpc_axes(self, tr: Traffic) -> tuple[float, float]:
         """The semi-axes of vessel ``tr``'s ellipse as the MPC sees it: inflated to contain the
@@ -268,7 +276,8 @@ class ProblemSpec:
                    stopped_speed=config.stopped_speed,
                    reach=max(abs(v.surge[0]), abs(v.surge[1])) * horizon_time + v.length / 2,
                    reach_margin=config.reach_margin,
-                   path_spacing=max(lookahead * 1.5 / (s.n_path - 1), 0.5))
+                   path_spacing=max(lookahead * 1.5 / (s.n_path - 1), 0.5),
+                   vessel_margin=max(scenario.harbor.traffic_margin - scenario.harbor.safety_margin, 0.0))
 
 
 def build_parameters(snap: Snapshot, targets: Targets, mpc_map: MpcMap, spec: ProblemSpec) -> np.ndarray:
