@@ -19,6 +19,7 @@ from .bus.plant import CanPlant
 from .bus.rig import BusFaults
 from .control.mpc import Controller, MpcConfig, mpc_scenario, plan_route
 from .control.supervisor import Route
+from .perception import Perceiver, check_mode
 from .plants import Plant, check_environment, make_plant
 from .scenario import Scenario, load_scenario
 from .sim.world import World
@@ -97,7 +98,7 @@ def simulate(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
              realtime: bool = False, record_predictions: bool = False,
              progress: Callable[[float, float], None] | None = None,
              on_step: Callable | None = None, vessel=None, bus: BusFaults | None = None,
-             geodesy: str = "wgs84") -> sim.RunResult:
+             geodesy: str = "wgs84", perception: str = "truth") -> sim.RunResult:
     """Dock in closed loop and return the raw :class:`autoberth.sim.RunResult`.
 
     ``solver`` and ``plant`` are names (``SOLVER_NAMES``, ``PLANTS``) or objects; ``realtime``
@@ -107,8 +108,11 @@ def simulate(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
     ``MpcConfig.for_plant(plant, vessel)``, the default settings for the kinematic plant and
     settings derived from the vessel model's capability for ``"dynamic"`` and ``"can"``. ``bus`` (faults) and
     ``geodesy`` (``"wgs84"`` or ``"equirectangular"``) are the settings of ``plant="can"``.
+    ``perception`` (``"truth"``, ``"ais"``, ``"radar"`` or ``"fused"``): what the controller
+    knows of the traffic (``autoberth.perception``).
     """
     sc = _scenario(scenario)
+    check_mode(perception)
     check_environment(sc, plant)
     if config is None:  # the MPC's velocity and acceleration settings for the boat it drives
         config = MpcConfig.for_plant(plant, vessel)
@@ -122,15 +126,16 @@ def simulate(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
     if isinstance(plant, str):
         plant = make_plant(plant, config.sizes.dt, scenario=sc, vessel=vessel)
     controller = Controller(sc, solver, config)
+    perceiver = None if perception == "truth" else Perceiver(sc, perception)
     return sim.run(sc, controller, plant, World(sc), record_predictions=record_predictions,
-                   progress=progress, on_step=on_step)
+                   progress=progress, on_step=on_step, perceiver=perceiver)
 
 
 def dock(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
          plant: str | Plant = "kinematic", config: MpcConfig | None = None,
          realtime: bool = False, record_predictions: bool = False,
          progress: Callable[[float, float], None] | None = None, vessel=None,
-         bus: BusFaults | None = None, geodesy: str = "wgs84") -> Run:
+         bus: BusFaults | None = None, geodesy: str = "wgs84", perception: str = "truth") -> Run:
     """Dock a scenario in closed loop.
 
     Parameters
@@ -152,6 +157,11 @@ def dock(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
         silent_after, seed); None for a perfect bus.
     geodesy : ``plant="can"``: ``"wgs84"`` (pymap3d, exact) or ``"equirectangular"`` (the
         thesis's eqs. 3.30-3.33) between the local frame and latitude/longitude.
+    perception : ``"truth"`` (default: the controller knows every vessel exactly), ``"ais"``,
+        ``"radar"`` or ``"fused"`` (AIS, radar and lidar): the controller sees the tracks of
+        those sensors (the scenario's ``[perception]`` table), each vessel an ellipse grown
+        with its track's uncertainty; contacts and metrics stay against the true vessels. The
+        outputs then gain ``tracks.csv``.
 
     Returns
     -------
@@ -166,7 +176,7 @@ def dock(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
     """
     return Run(simulate(scenario, solver=solver, plant=plant, config=config, realtime=realtime,
                         record_predictions=record_predictions, progress=progress, vessel=vessel,
-                        bus=bus, geodesy=geodesy))
+                        bus=bus, geodesy=geodesy, perception=perception))
 
 
 @dataclass(frozen=True, eq=False)

@@ -10,6 +10,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from .scenario import PERCEPTION_MODES
+
 EXIT_NOT_DOCKED = 1
 EXIT_BAD_INPUT = 2
 
@@ -92,6 +94,12 @@ def _bus_line(bus: dict) -> str:
             f"{bus['garbage_ignored']} garbage ignored, {sum(bus['clipped'].values())} values clipped, "
             f"{bus['stale_state_episodes']} stale-state episodes, {bus['watchdog_stops']} watchdog stops"
             f"{'' if not bus['stop_reason'] else '; ended: ' + bus['stop_reason']}")
+
+
+def _perception_line(p: dict) -> str:
+    rms = p["rms_position_error_m"]
+    return (f"perception {p['mode']}: {p['tracks']} tracks ({p['false_tracks']} false), track breaks "
+            f"{p['track_breaks']}, RMS position error {'-' if rms is None else f'{rms:.2f} m'}; tracks in tracks.csv")
 
 
 def cmd_rig(args) -> int:
@@ -184,7 +192,7 @@ def cmd_dock(args) -> int:
         try:
             run = simulate(scenario, solver=args.solver, realtime=args.realtime, record_predictions=args.animate,
                            progress=lambda t, total: bar.update(task, completed=t),
-                           **{**plant_kwargs, **can_kwargs})
+                           perception=args.perception, **{**plant_kwargs, **can_kwargs})
         except PlanningError as exc:
             raise CliError(f"{args.scenario}: {exc}") from None
     m = write_outputs(run, out, animate=args.animate)
@@ -197,6 +205,8 @@ def cmd_dock(args) -> int:
           f" {m['solver_failures']} solver failures; outputs in {args.out}")
     if m.get("bus"):
         print(_bus_line(m["bus"]))
+    if m.get("perception"):
+        print(_perception_line(m["perception"]))
     if m.get("rig") and m.get("velocity_mismatch"):
         rms, env = m["velocity_mismatch"]["rms"], m["environment"]
         print(f"plant: wind {env['wind_speed_mps']:.3g} m/s from {env['wind_from_deg']:.0f} deg, current "
@@ -436,7 +446,8 @@ def cmd_suite(args) -> int:
             print(f"autoberth: warning: skipped {message}", file=sys.stderr)
         result = suite.run_suite(scenarios, out, errors=errors, random=args.random, seed=args.seed,
                                  workers=args.workers, client=client, solver=args.solver,
-                                 timeout=args.timeout, progress=True, plant=args.plant)
+                                 timeout=args.timeout, progress=True, plant=args.plant,
+                                 perception=args.perception)
     except suite.SuiteError as exc:
         raise CliError(str(exc)) from None
     finally:
@@ -451,6 +462,8 @@ def cmd_suite(args) -> int:
     return EXIT_NOT_DOCKED if result.failed else 0
 
 
+PERCEPTION_HELP = ("what the controller knows of the traffic: truth (default, every vessel exactly), or the "
+                   "tracks of ais, radar or fused (AIS, radar and lidar) sensors ([perception] table)")
 REALTIME_HELP = ("cap each PANOC solve at the real-time budget (wall clock): the run then depends on "
                  "the machine's load; off by default, so runs are reproducible")
 
@@ -467,6 +480,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--solver", default="panoc", help=f"one of {', '.join(SOLVER_NAMES)} (default panoc)")
     d.add_argument("--realtime", action="store_true", help=REALTIME_HELP)
     d.add_argument("--animate", action="store_true", help="also write run.gif")
+    d.add_argument("--perception", default="truth", choices=PERCEPTION_MODES, help=PERCEPTION_HELP)
     d.add_argument("--plant", default=None, metavar="NAME",
                    help="kinematic (default: the MPC's own model), dynamic (the boat in wind and "
                         "current behind the EVC rig) or can (the dynamic plant behind a CAN bus)")
@@ -528,6 +542,7 @@ def build_parser() -> argparse.ArgumentParser:
     su.add_argument("--plant", default="kinematic", choices=("kinematic", "dynamic", "can"),
                     help="the boat the runs dock (default kinematic); on dynamic or can every random "
                          "variant also gets random wind and current")
+    su.add_argument("--perception", default="truth", choices=PERCEPTION_MODES, help=PERCEPTION_HELP)
     su.add_argument("--timeout", type=float, default=600.0, metavar="S",
                     help="wall-clock seconds per run before it counts as failed (default 600)")
     su.set_defaults(func=cmd_suite)

@@ -297,6 +297,74 @@ class Sensors:
         return self.position_noise == 0 and self.heading_noise == 0 and self.latency == 0
 
 
+AIS_CLASSES = ("A", "B", "none")
+
+
+@dataclass(frozen=True)
+class AisSettings:
+    """``[perception.ais]``: which vessels carry a transponder and what its reports carry."""
+
+    default_class: str = "A"  # every vessel's: "A" (messages 1/3), "B" (message 18) or "none"
+    classes: tuple[tuple[str, str], ...] = ()  # (vessel name, class) overrides
+    position_noise: float = 3.0  # m, GNSS standard deviation of each position coordinate
+    speed_noise: float = 0.1  # m/s, standard deviation of SOG and of the velocity across it
+    heading_noise: float = 1.0  # deg, standard deviation of the reported true heading
+    loss: float = 0.1  # probability that a report is not received
+
+    def class_of(self, name: str | None) -> str:
+        return dict(self.classes).get(name or "", self.default_class)
+
+
+@dataclass(frozen=True)
+class RadarSettings:
+    """``[perception.radar]``: a scanning radar on the boat (range and bearing in the world frame)."""
+
+    period: float = 2.5  # s per antenna turn (24 rpm)
+    range: float = 750.0  # m
+    range_noise: float = 2.0  # m, standard deviation
+    bearing_noise: float = 1.0  # deg, standard deviation
+    detection_probability: float = 0.9  # per target and scan
+    clutter: float = 2.0  # mean false returns per scan, uniform over the covered area
+    blind_zone: float = 15.0  # m: nothing closer is seen
+
+
+@dataclass(frozen=True)
+class LidarSettings:
+    """``[perception.lidar]``: a 2D 360-degree scanner at the boat's reference point."""
+
+    period: float = 1.0  # s between scans
+    range: float = 100.0  # m
+    angle_resolution: float = 0.5  # deg between beams
+    range_noise: float = 0.05  # m, standard deviation
+
+
+@dataclass(frozen=True)
+class TrackerSettings:
+    """``[perception.tracker]``: the Stone Soup tracker and how its tracks reach the MPC."""
+
+    process_noise: float = 0.005  # m^2/s^3, the constant-velocity model's acceleration density
+    confirm: int = 3  # radar and lidar detections before a track is confirmed (AIS: at once)
+    delete_after: float = 200.0  # s without an update before a track is dropped
+    max_sigma: float = 30.0  # m: a track whose position standard deviation grows past this is dropped
+    n_sigma: float = 2.0  # the ellipse grows by this many position standard deviations
+    semi_axes: tuple[float, float] = (6.0, 2.5)  # m, the size of a vessel no AIS report describes
+    gate: float = 4.0  # Mahalanobis distance beyond which a detection is not a track's
+
+
+PERCEPTION_MODES = ("truth", "ais", "radar", "fused")
+
+
+@dataclass(frozen=True)
+class Perception:
+    """``[perception]``: the sensors and the tracker of ``--perception ais|radar|fused``."""
+
+    seed: int = 0
+    ais: AisSettings = field(default_factory=AisSettings)
+    radar: RadarSettings = field(default_factory=RadarSettings)
+    lidar: LidarSettings = field(default_factory=LidarSettings)
+    tracker: TrackerSettings = field(default_factory=TrackerSettings)
+
+
 @dataclass(frozen=True)
 class Scenario:
     name: str
@@ -310,6 +378,7 @@ class Scenario:
     description: str = ""
     source: str = "<memory>"
     events: tuple[Event, ...] = ()
+    perception: Perception = field(default_factory=Perception)
 
     def __post_init__(self) -> None:
         """Everything a scenario must satisfy, however it was built (``replace`` included)."""
@@ -421,6 +490,7 @@ def parse_scenario(doc: dict, source: str = "<memory>") -> Scenario:
     env_doc = c.table(doc, "environment", "environment", default=None)
     environment = None if env_doc is None else _parse_environment(c, env_doc)
     sensors = _parse_sensors(c, c.table(doc, "sensors", "sensors", default={}))
+    perception = _parse_perception(c, c.table(doc, "perception", "perception", default={}), traffic)
 
     return c.build(
         "scenario", Scenario,
@@ -435,6 +505,7 @@ def parse_scenario(doc: dict, source: str = "<memory>") -> Scenario:
         description=description,
         source=source,
         events=events,
+        perception=perception,
     )
 
 
@@ -443,7 +514,7 @@ def parse_scenario(doc: dict, source: str = "<memory>") -> Scenario:
 
 _EVENT_KEYS = ("at", "add_obstacle", "name", "remove_obstacle", "vessel", "velocity", "heading")
 _TOP_KEYS = ("name", "description", "vessel", "harbor", "start", "goal", "traffic", "events",
-             "environment", "sensors")
+             "environment", "sensors", "perception")
 _SENSOR_KEYS = ("position_noise", "heading_noise", "latency", "seed")
 _VESSEL_KEYS = ("length", "beam", "surge", "sway", "yaw_rate", "cruise_speed")
 _HARBOR_KEYS = ("boundary", "obstacles", "safety_margin", "speed_limit", "origin")
@@ -639,6 +710,83 @@ def _parse_sensors(c: _Checker, d: dict) -> Sensors:
         latency=c.number(d, "latency", "sensors.latency", default=0.0),
         seed=c.integer(d, "seed", "sensors.seed", default=0),
     )
+
+
+_PERCEPTION_KEYS = ("seed", "ais", "radar", "lidar", "tracker")
+_AIS_KEYS = ("class", "vessels", "position_noise", "speed_noise", "heading_noise", "loss")
+_RADAR_KEYS = ("period", "range", "range_noise", "bearing_noise", "detection_probability", "clutter",
+               "blind_zone")
+_LIDAR_KEYS = ("period", "range", "angle_resolution", "range_noise")
+_TRACKER_KEYS = ("process_noise", "confirm", "delete_after", "max_sigma", "n_sigma", "semi_axes", "gate")
+MAX_LIDAR_RANGE = 100.0  # m: the scanner's reach
+
+
+def _parse_perception(c: _Checker, d: dict, traffic: tuple) -> Perception:
+    """[perception]: every number checked against its range, one line naming the key."""
+    c.keys(d, "perception", _PERCEPTION_KEYS)
+
+    def num(t: dict, where: str, name: str, default: float, lo: float = 0.0, hi: float = MAX_MAGNITUDE,
+            low_open: bool = False) -> float:
+        key = f"perception.{where}.{name}"
+        x = c.number(t, name, key, default=default)
+        if x < lo or (low_open and x <= lo) or x > hi:
+            c.fail(key, f"must be {'>' if low_open else '>='} {lo:g} and at most {hi:g}, got {x:g}")
+        return x
+
+    a = c.table(d, "ais", "perception.ais", default={})
+    c.keys(a, "perception.ais", _AIS_KEYS)
+    default_class = c.string(a, "class", "perception.ais.class", default="A")
+    if default_class not in AIS_CLASSES:
+        c.fail("perception.ais.class", f"must be one of {', '.join(AIS_CLASSES)}, got {default_class!r}")
+    names = {t.name for t in traffic if t.name}
+    overrides = []
+    for name, cls in c.table(a, "vessels", "perception.ais.vessels", default={}).items():
+        key = f"perception.ais.vessels.{name}"
+        if name not in names:
+            c.fail(key, f"no vessel is named {name!r}" + (f" (vessels: {', '.join(sorted(names))})" if names else ""))
+        if cls not in AIS_CLASSES:
+            c.fail(key, f"must be one of {', '.join(AIS_CLASSES)}, got {cls!r}")
+        overrides.append((name, cls))
+    ais = AisSettings(default_class=default_class, classes=tuple(overrides),
+                      position_noise=num(a, "ais", "position_noise", 3.0, hi=100.0),
+                      speed_noise=num(a, "ais", "speed_noise", 0.1, hi=10.0),
+                      heading_noise=num(a, "ais", "heading_noise", 1.0, hi=180.0),
+                      loss=num(a, "ais", "loss", 0.1, hi=0.99))
+    r = c.table(d, "radar", "perception.radar", default={})
+    c.keys(r, "perception.radar", _RADAR_KEYS)
+    radar = RadarSettings(period=num(r, "radar", "period", 2.5, 0.25, 60.0),
+                          range=num(r, "radar", "range", 750.0, 0.0, 1e5, low_open=True),
+                          range_noise=num(r, "radar", "range_noise", 2.0, hi=100.0),
+                          bearing_noise=num(r, "radar", "bearing_noise", 1.0, hi=45.0),
+                          detection_probability=num(r, "radar", "detection_probability", 0.9, 0.0, 1.0),
+                          clutter=num(r, "radar", "clutter", 2.0, hi=1000.0),
+                          blind_zone=num(r, "radar", "blind_zone", 15.0, hi=1e5))
+    if radar.blind_zone >= radar.range:
+        c.fail("perception.radar.blind_zone", f"must be below perception.radar.range ({radar.range:g} m), "
+                                              f"got {radar.blind_zone:g}")
+    li = c.table(d, "lidar", "perception.lidar", default={})
+    c.keys(li, "perception.lidar", _LIDAR_KEYS)
+    lidar = LidarSettings(period=num(li, "lidar", "period", 1.0, 0.25, 60.0),
+                          range=num(li, "lidar", "range", MAX_LIDAR_RANGE, 0.0, MAX_LIDAR_RANGE, low_open=True),
+                          angle_resolution=num(li, "lidar", "angle_resolution", 0.5, 0.05, 10.0),
+                          range_noise=num(li, "lidar", "range_noise", 0.05, hi=5.0))
+    tk = c.table(d, "tracker", "perception.tracker", default={})
+    c.keys(tk, "perception.tracker", _TRACKER_KEYS)
+    confirm = c.integer(tk, "confirm", "perception.tracker.confirm", default=3)
+    if not 1 <= confirm <= 50:
+        c.fail("perception.tracker.confirm", f"must be 1 to 50 detections, got {confirm}")
+    axes = c.numbers(tk, "semi_axes", "perception.tracker.semi_axes", 2, default=(6.0, 2.5))
+    if min(axes) <= 0 or max(axes) > 500:
+        c.fail("perception.tracker.semi_axes", f"must be positive and at most 500 m, got [{axes[0]:g}, {axes[1]:g}]")
+    tracker = TrackerSettings(process_noise=num(tk, "tracker", "process_noise", 0.005, 0.0, 100.0, low_open=True),
+                              confirm=confirm,
+                              delete_after=num(tk, "tracker", "delete_after", 200.0, 1.0, 3600.0),
+                              max_sigma=num(tk, "tracker", "max_sigma", 30.0, 0.0, 1e4, low_open=True),
+                              n_sigma=num(tk, "tracker", "n_sigma", 2.0, hi=10.0),
+                              semi_axes=(float(axes[0]), float(axes[1])),
+                              gate=num(tk, "tracker", "gate", 4.0, 0.0, 100.0, low_open=True))
+    return Perception(seed=c.integer(d, "seed", "perception.seed", default=0), ais=ais, radar=radar,
+                      lidar=lidar, tracker=tracker)
 
 
 def _check_pose_clear(key: str, pose, vessel: Vessel, harbor: Harbor) -> None:

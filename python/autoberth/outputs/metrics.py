@@ -268,4 +268,9 @@ def compute_metrics(run: RunResult, clearances: tuple[np.ndarray, np.ndarray] | 
         # the dynamic plant: environment, the EVC rig's tracking, command vs actual velocity
         **metrics_extras(run),
     }
+    p = getattr(run, "perception", None)
+    if p is not None:  # a run with sensors: what they did, how good the tracks were
+        from ..perception.quality import track_quality
+
+        m["perception"] = {"mode": p.mode, **p.stats(), **track_quality(p.log, run.traffic_log)}
     return m

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -9,6 +10,9 @@ from .. import geometry
 from ..plants import Setpoint
 from ..scenario import Scenario
 from .world import Snapshot
+
+if TYPE_CHECKING:
+    from ..perception import Perceiver
 
 __all__ = ["RunResult", "docked", "run"]
 
@@ -53,6 +57,9 @@ class RunResult:
     # the poses the controller was given (measured: with sensor noise or a bus, not ``eta``)
     eta_measured: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     settle_started_s: float | None = None  # when the boat came to rest in the berth (docked runs)
+    # ``autoberth.perception.Perceiver`` of a run with sensors (its log: the tracks per step);
+    # None: the controller saw the true traffic
+    perception: Perceiver | None = None
 
     def traffic_at(self, k: int) -> tuple:
         """Traffic snapshots (``center`` = position at row k's time)."""
@@ -132,7 +139,7 @@ def setpoint(controller, eta, res) -> Setpoint:
 
 
 def run(scenario: Scenario, controller, plant, world, *, record_predictions: bool = False,
-        progress=None, on_step=None) -> RunResult:
+        progress=None, on_step=None, perceiver=None) -> RunResult:
     """Dock ``scenario`` in closed loop with the given parts and return the run.
 
     Parameters
@@ -142,6 +149,8 @@ def run(scenario: Scenario, controller, plant, world, *, record_predictions: boo
     world : ``autoberth.sim.world.World`` (the true traffic and harbor).
     progress : optional callable(t, time_limit) for progress bars.
     on_step : optional callable(k, eta, StepResult), e.g. the benchmark's paired solves.
+    perceiver : optional ``autoberth.perception.Perceiver``: the controller sees its tracks, not
+        the true traffic (contacts and metrics stay against the truth).
     """
     config = controller.config
     dt = config.sizes.dt
@@ -159,8 +168,11 @@ def run(scenario: Scenario, controller, plant, world, *, record_predictions: boo
     settle_since = None  # when the boat came to rest inside the tolerances
     for k in range(int(np.ceil(scenario.goal.time_limit / dt))):
         t = k * dt
-        # what the controller sees: the traffic of this row (already taken), the harbor in force
-        res = controller.step(Snapshot(t=t, eta=eta, nu=nu_prev, traffic=traffic_log[-1],
+        # what the controller sees: the traffic of this row (already taken), or the tracks of
+        # the sensors against it; the harbor in force
+        seen_traffic = (traffic_log[-1] if perceiver is None
+                        else perceiver.observe(t, etas[-1], traffic_log[-1], world.harbor))
+        res = controller.step(Snapshot(t=t, eta=eta, nu=nu_prev, traffic=seen_traffic,
                                        harbor=world.harbor))
         solve_ms.append(res.outcome.solve_ms)
         status.append(res.outcome.status)
@@ -215,4 +227,5 @@ def run(scenario: Scenario, controller, plant, world, *, record_predictions: boo
         time_held_s=sup.time_held, solver_iterations=np.array(iters, dtype=int), modes=modes,
         nu_actual=np.array(nu_actual, float).reshape(-1, 3),
         plant_stats=plant.stats() if callable(getattr(plant, "stats", None)) else {},
-        eta_measured=np.array(seen), settle_started_s=settle_since if is_docked else None)
+        eta_measured=np.array(seen), settle_started_s=settle_since if is_docked else None,
+        perception=perceiver)

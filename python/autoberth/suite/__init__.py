@@ -142,7 +142,7 @@ CALM_ON_KINEMATIC = "calm: the file's wind and current left out (the kinematic p
 _MODES = tuple(mode.value for mode in Mode)
 #: metrics.json keys that describe the plant and the bus (nested; they stay in each run's
 #: metrics.json and are not columns)
-_PLANT_KEYS = ("bus", "environment", "rig", "velocity_mismatch")
+_PLANT_KEYS = ("bus", "environment", "rig", "velocity_mismatch", "perception")  # and the sensors
 _FALLBACKS = ("kept_warm_start", "shifted_plan", "controlled_stop")
 
 #: Every column of suite.csv, in order.
@@ -328,6 +328,7 @@ class Task:
     timeout: float = DEFAULT_TIMEOUT_S
     plant: str = "kinematic"  # one of PLANTS
     weather: str = ""  # the weather column (:func:`_weather_of`); "": "calm" or "file"
+    perception: str = "truth"  # what the controller knows of the traffic (autoberth.perception)
 
 
 def _windy(env: Environment | None) -> bool:
@@ -350,7 +351,7 @@ def _folder_name(name: str) -> str:
 
 def make_tasks(scenarios: Sequence[Scenario], out: str | Path, *, random: int = 0, seed: int = 0,
                solver: str | Solver = "panoc", timeout: float = DEFAULT_TIMEOUT_S,
-               plant: str = "kinematic") -> list[Task]:
+               plant: str = "kinematic", perception: str = "truth") -> list[Task]:
     """The suite's tasks, in order: each scenario, then its ``random`` variants (with random
     weather on a plant other than the kinematic one).
 
@@ -376,7 +377,7 @@ def make_tasks(scenarios: Sequence[Scenario], out: str | Path, *, random: int = 
             tasks.append(Task(index=len(tasks), run=name, source=str(sc.source), scenario=variant,
                               variant=k, seed=int(seed) if k else None, out_dir=str(runs / name),
                               solver=solver, timeout=float(timeout), plant=plant,
-                              weather=_weather_of(variant, k, plant, sc.environment)))
+                              weather=_weather_of(variant, k, plant, sc.environment), perception=perception))
     return tasks
 
 
@@ -530,7 +531,8 @@ def run_one(task: Task) -> dict:
         out = Path(task.out_dir)
         out.mkdir(parents=True, exist_ok=True)
         _clear_run_dir(out)
-        result = simulate(task.scenario, solver=task.solver, plant=task.plant, progress=check_clock)
+        result = simulate(task.scenario, solver=task.solver, plant=task.plant, progress=check_clock,
+                          perception=task.perception)
         metrics = write_outputs(result, out)
         row = _base_row(task)
         row.update(_flatten_metrics(metrics))
@@ -850,7 +852,7 @@ class SuiteResult:
 def run_suite(scenarios: Sequence[Scenario], out: str | Path, *, errors: Sequence[tuple[str, str]] = (),
               random: int = 0, seed: int = 0, workers: int | None = None, client=None,
               solver: str | Solver = "panoc", timeout: float = DEFAULT_TIMEOUT_S,
-              progress: bool = False, plant: str = "kinematic") -> SuiteResult:
+              progress: bool = False, plant: str = "kinematic", perception: str = "truth") -> SuiteResult:
     """Run a suite and write its outputs into ``out``.
 
     ``errors`` (from :func:`collect`) become rows with status ``"error"`` after the runs.
@@ -859,7 +861,7 @@ def run_suite(scenarios: Sequence[Scenario], out: str | Path, *, errors: Sequenc
     """
     t0 = time.perf_counter()
     tasks = make_tasks(scenarios, out, random=random, seed=seed, solver=solver, timeout=timeout,
-                       plant=plant)
+                       plant=plant, perception=perception)
     rows = run_tasks(tasks, workers=workers, client=client, progress=progress)
     rows += [error_row(src, msg) for src, msg in errors]
     summary = summarize(rows)

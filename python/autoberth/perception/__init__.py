@@ -1,0 +1,196 @@
+"""Traffic as the boat perceives it: AIS, radar and lidar into Stone Soup tracks, and the tracks
+as the vessels the controller sees.
+
+Modes (``--perception``): ``truth`` (no sensors: the controller sees the true vessels, as
+always), ``ais`` (AIS reports only), ``radar`` (radar only), ``fused`` (AIS, radar and lidar).
+:class:`Perceiver` runs the sensors against the true world at each control step, feeds the
+tracker and hands the controller one ``Traffic`` per confirmed track:
+
+- centre and velocity: the track's, predicted to now;
+- semi-axes: the vessel's from its AIS static report (to bow and stern, port and starboard),
+  else ``tracker.semi_axes``; each grown by ``n_sigma`` times the position's standard
+  deviation along its most uncertain direction. The prediction grows that deviation with the
+  age of the last update (the constant-velocity model's process noise and the velocity's
+  uncertainty), so a 30 s old class B report is a big ellipse; a track not updated for
+  ``delete_after`` s, or grown past ``max_sigma``, is dropped;
+- heading: the last AIS true heading; else the track's course when it moves faster than
+  0.5 m/s; else none, and the ellipse is a circle of the larger semi-axis.
+
+Detections that fall on the chart (inside an obstacle, outside the shore line, or within
+``CHART_MASK`` m of either) are dropped before the tracker, as a radar overlay masks land: the
+chart is known, the sensors look for what moves. A radar return is the chart's also within
+``RADAR_MASK`` times its own position's standard deviation of it. Metrics and contacts stay against the truth.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon as ShapelyPolygon
+
+from ..bus.geodesy import frame_for
+from ..scenario import PERCEPTION_MODES, Scenario, Traffic
+from .ais import AisReceiver
+from .sensors import Lidar, Radar
+from .tracker import Tracker, TrackState
+
+__all__ = ["CHART_MASK", "PERCEPTION_MODES", "Perceiver", "StepLog", "check_mode"]
+
+CHART_MASK = 1.5  # m: detections this close to the chart's obstacles or shore are the chart's
+LIDAR_GAP = 1.5  # m between neighbouring lidar returns of one cluster
+LIDAR_MIN_POINTS = 3
+RADAR_MASK = 3.0  # standard deviations of a radar return within which the chart claims it
+MOVING_SPEED = 0.5  # m/s: a track this fast has a course for its ellipse
+
+
+def check_mode(mode: str) -> str:
+    if mode not in PERCEPTION_MODES:
+        raise ValueError(f"unknown perception {mode!r}; choose one of {', '.join(PERCEPTION_MODES)}")
+    return mode
+
+
+@dataclass
+class StepLog:
+    t: float
+    tracks: list[TrackState]
+    seen: tuple[Traffic, ...]  # what the controller was given
+
+
+@dataclass
+class Perceiver:
+    """The sensors and the tracker of one run (``mode`` one of ais, radar, fused)."""
+
+    scenario: Scenario
+    mode: str
+    log: list[StepLog] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        check_mode(self.mode)
+        if self.mode == "truth":
+            raise ValueError("perception 'truth' has no sensors: run without a Perceiver")
+        p = self.scenario.perception
+        seeds = np.random.SeedSequence(p.seed).spawn(3)
+        frame = frame_for(self.scenario.harbor)
+        self.ais = (AisReceiver(self.scenario.traffic, p.ais, frame, np.random.default_rng(seeds[0]))
+                    if self.mode in ("ais", "fused") else None)
+        self.radar = Radar(p.radar, np.random.default_rng(seeds[1])) if self.mode in ("radar", "fused") else None
+        self.lidar = Lidar(p.lidar, np.random.default_rng(seeds[2])) if self.mode == "fused" else None
+        self.tracker = Tracker(p.tracker, p.radar.period)
+        self.counts = {"ais_reports": 0, "radar_returns": 0, "radar_clutter": 0, "radar_masked": 0,
+                       "lidar_scans": 0, "lidar_clusters": 0}
+        self._water_for: object = None
+        self._water = None
+
+    def _water_mask(self, harbor):
+        if self._water_for is not harbor:
+            water = ShapelyPolygon(harbor.boundary).difference(
+                shapely.union_all([ShapelyPolygon(p) for p in harbor.obstacles]))
+            self._shore = water.boundary
+            shapely.prepare(self._shore)
+            self._water = water.buffer(-CHART_MASK)
+            shapely.prepare(self._water)
+            self._water_for = harbor
+        return self._water
+
+    def observe(self, t: float, own_eta, traffic: tuple[Traffic, ...], harbor) -> tuple[Traffic, ...]:
+        """The traffic the controller sees at ``t``: the sensors of this step against the true
+        ``traffic`` and ``harbor``, the tracker, the tracks as vessels."""
+        s, tk = self.scenario.perception, self.tracker
+        own = np.asarray(own_eta, float)[:2]
+        water = self._water_mask(harbor)
+        dets = []
+        if self.ais is not None:
+            for rep in self.ais.receive(t, traffic):
+                self.counts["ais_reports"] += 1
+                dets.append(tk.ais_detection(rep, max(s.ais.position_noise, 0.2), max(s.ais.speed_noise, 0.05)))
+        if self.radar is not None and self.radar.due(t):
+            rets = self.radar.scan(t, own, traffic, harbor)
+            self.counts["radar_returns"] += len(rets)
+            self.counts["radar_clutter"] += sum(r.source == "clutter" for r in rets)
+            if rets:
+                xy = np.array([[r.origin[0] + r.range * math.cos(r.bearing),
+                                r.origin[1] + r.range * math.sin(r.bearing)] for r in rets])
+                # on the chart: within CHART_MASK of it, or within RADAR_MASK of the return's
+                # own standard deviation (a 1 degree bearing error is 3.5 m at 200 m)
+                rng_ = np.array([r.range for r in rets])
+                sd = np.hypot(s.radar.range_noise, rng_ * math.radians(s.radar.bearing_noise))
+                wet = (shapely.contains_xy(water, xy[:, 0], xy[:, 1])
+                       & (shapely.distance(self._shore, shapely.points(xy)) > RADAR_MASK * sd))
+                self.counts["radar_masked"] += int((~wet).sum())
+                dets += [tk.radar_detection(r, max(s.radar.range_noise, 0.1), max(s.radar.bearing_noise, 0.05))
+                         for r, w in zip(rets, wet) if w]
+        if self.lidar is not None and self.lidar.due(t):
+            scan = self.lidar.scan(t, own, traffic, harbor)
+            self.counts["lidar_scans"] += 1
+            for centre, sigma in lidar_clusters(scan.points(), water):
+                self.counts["lidar_clusters"] += 1
+                dets.append(tk.lidar_detection(t, centre, sigma))
+        tk.update(dets)
+        tracks = tk.tracks_at(t)
+        seen = tuple(self.as_traffic(tr) for tr in tracks)
+        self.log.append(StepLog(t, tracks, seen))
+        return seen
+
+    def as_traffic(self, tr: TrackState) -> Traffic:
+        """A track as a vessel for the controller (its ellipse grown with its uncertainty)."""
+        ts = self.scenario.perception.tracker
+        dims = self.ais.dimensions.get(tr.mmsi) if (self.ais is not None and tr.mmsi is not None) else None
+        a, b = ((0.5 * (dims[0] + dims[1]), 0.5 * (dims[2] + dims[3])) if dims is not None else ts.semi_axes)
+        a, b = max(a, 0.5), max(b, 0.5)
+        speed = math.hypot(*tr.velocity)
+        if tr.heading is not None:
+            heading = tr.heading
+        elif speed >= MOVING_SPEED:
+            heading = math.atan2(tr.velocity[1], tr.velocity[0])
+        else:
+            heading, a, b = 0.0, max(a, b), max(a, b)
+        grow = ts.n_sigma * tr.sigma
+        vel = tr.velocity
+        if speed > 99.0:  # Traffic's bound; a wild track cannot be faster than that
+            vel = (vel[0] * 99.0 / speed, vel[1] * 99.0 / speed)
+        name = f"track {tr.id}" + (f" (MMSI {tr.mmsi})" if tr.mmsi is not None else "")
+        return Traffic(center=(float(tr.position[0]), float(tr.position[1])), velocity=(float(vel[0]), float(vel[1])),
+                       semi_axes=(float(a + grow), float(b + grow)), heading=float(heading), name=name)
+
+    def stats(self) -> dict:
+        out = dict(self.counts)
+        if self.ais is not None:
+            out["ais_sent"], out["ais_lost"] = self.ais.sent, self.ais.lost
+        out["tracks_started"] = self.tracker._count
+        out["tracks_dropped"] = self.tracker.deleted
+        return out
+
+
+def lidar_clusters(points: np.ndarray, water) -> list[tuple[tuple[float, float], float]]:
+    """Clusters of the lidar returns off the chart: neighbours in beam order closer than
+    ``LIDAR_GAP``, at least ``LIDAR_MIN_POINTS``; each as its centroid and a standard deviation
+    of half its extent (at least 0.5 m: a lidar sees the near side of a hull, not its middle)."""
+    if len(points) == 0:
+        return []
+    pts = points[shapely.contains_xy(water, points[:, 0], points[:, 1])]
+    if len(pts) == 0:
+        return []
+    groups: list[list[int]] = [[0]]
+    for i in range(1, len(pts)):
+        if np.hypot(*(pts[i] - pts[i - 1])) <= LIDAR_GAP:
+            groups[-1].append(i)
+        else:
+            groups.append([i])
+    if len(groups) > 1 and np.hypot(*(pts[0] - pts[-1])) <= LIDAR_GAP:  # the scan's seam
+        groups[0] = groups.pop() + groups[0]
+    out = []
+    for g in groups:
+        if len(g) < LIDAR_MIN_POINTS:
+            continue
+        c = pts[g].mean(axis=0)
+        extent = float(np.max(np.hypot(*(pts[g] - c).T)))
+        out.append(((float(c[0]), float(c[1])), max(0.5, 0.5 * extent)))
+    return out
+
+
+def with_ais_class(scenario: Scenario, ais_class: str) -> Scenario:
+    """The scenario with every vessel's transponder of ``ais_class`` (for ``--ais-class``)."""
+    p = scenario.perception
+    return replace(scenario, perception=replace(p, ais=replace(p.ais, default_class=ais_class, classes=())))
