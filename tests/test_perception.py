@@ -267,6 +267,7 @@ BASE = ("name='x'\n[harbor]\nboundary=[[0,0],[100,0],[100,100],[0,100]]\n[start]
     ("[perception.lidar]\nrange = 150\n", "perception.lidar.range: must be > 0 and at most 100, got 150"),
     ("[perception.tracker]\nconfirm = 0\n", "perception.tracker.confirm: must be 1 to 50"),
     ("[perception]\nseed = -1\n", "perception.seed: must be an integer >= 0"),
+    ("[perception]\ntraffic = 'sonar'\n", "perception.traffic: must be one of truth, ais, radar, fused, got 'sonar'"),
 ])
 def test_bad_perception_tables_are_one_line(table, expect):
     with pytest.raises(ScenarioError) as exc:
@@ -276,10 +277,10 @@ def test_bad_perception_tables_are_one_line(table, expect):
 
 def test_perception_table_is_read():
     sc = parse_scenario(tomllib.loads(
-        BASE + "[perception]\nseed = 4\n[perception.ais]\nclass = 'B'\nvessels = { ferry = 'none' }\n"
+        BASE + "[perception]\nseed = 4\ntraffic = 'ais'\n[perception.ais]\nclass = 'B'\nvessels = { ferry = 'none' }\n"
         "[perception.radar]\nclutter = 0\n[perception.tracker]\nsemi_axes = [8, 3]\n"))
     p = sc.perception
-    assert p.seed == 4 and p.ais.class_of("ferry") == "none" and p.ais.class_of("other") == "B"
+    assert p.seed == 4 and p.traffic == "ais" and p.ais.class_of("ferry") == "none" and p.ais.class_of("other") == "B"
     assert p.radar.clutter == 0 and p.tracker.semi_axes == (8.0, 3.0)
 
 

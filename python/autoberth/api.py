@@ -98,7 +98,7 @@ def simulate(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
              realtime: bool = False, record_predictions: bool = False,
              progress: Callable[[float, float], None] | None = None,
              on_step: Callable | None = None, vessel=None, bus: BusFaults | None = None,
-             geodesy: str = "wgs84", perception: str = "truth") -> sim.RunResult:
+             geodesy: str = "wgs84", perception: str | None = None) -> sim.RunResult:
     """Dock in closed loop and return the raw :class:`autoberth.sim.RunResult`.
 
     ``solver`` and ``plant`` are names (``SOLVER_NAMES``, ``PLANTS``) or objects; ``realtime``
@@ -108,11 +108,12 @@ def simulate(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
     ``MpcConfig.for_plant(plant, vessel)``, the default settings for the kinematic plant and
     settings derived from the vessel model's capability for ``"dynamic"`` and ``"can"``. ``bus`` (faults) and
     ``geodesy`` (``"wgs84"`` or ``"equirectangular"``) are the settings of ``plant="can"``.
-    ``perception`` (``"truth"``, ``"ais"``, ``"radar"`` or ``"fused"``): what the controller
-    knows of the traffic (``autoberth.perception``).
+    ``perception`` (``"truth"``, ``"ais"``, ``"radar"`` or ``"fused"``; None: the scenario's
+    ``[perception] traffic``, ``"truth"`` by default): what the controller knows of the traffic
+    (``autoberth.perception``).
     """
     sc = _scenario(scenario)
-    check_mode(perception)
+    perception = check_mode(sc.perception.traffic if perception is None else perception)
     check_environment(sc, plant)
     if config is None:  # the MPC's velocity and acceleration settings for the boat it drives
         config = MpcConfig.for_plant(plant, vessel)
@@ -135,7 +136,7 @@ def dock(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
          plant: str | Plant = "kinematic", config: MpcConfig | None = None,
          realtime: bool = False, record_predictions: bool = False,
          progress: Callable[[float, float], None] | None = None, vessel=None,
-         bus: BusFaults | None = None, geodesy: str = "wgs84", perception: str = "truth") -> Run:
+         bus: BusFaults | None = None, geodesy: str = "wgs84", perception: str | None = None) -> Run:
     """Dock a scenario in closed loop.
 
     Parameters
@@ -157,7 +158,8 @@ def dock(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
         silent_after, seed); None for a perfect bus.
     geodesy : ``plant="can"``: ``"wgs84"`` (pymap3d, exact) or ``"equirectangular"`` (the
         thesis's eqs. 3.30-3.33) between the local frame and latitude/longitude.
-    perception : ``"truth"`` (default: the controller knows every vessel exactly), ``"ais"``,
+    perception : None (default: the scenario's ``[perception] traffic``, itself ``"truth"``
+        by default: the controller knows every vessel exactly), ``"truth"``, ``"ais"``,
         ``"radar"`` or ``"fused"`` (AIS, radar and lidar): the controller sees the tracks of
         those sensors (the scenario's ``[perception]`` table), each vessel an ellipse grown
         with its track's uncertainty; contacts and metrics stay against the true vessels. The

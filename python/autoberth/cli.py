@@ -462,8 +462,9 @@ def cmd_suite(args) -> int:
     return EXIT_NOT_DOCKED if result.failed else 0
 
 
-PERCEPTION_HELP = ("what the controller knows of the traffic: truth (default, every vessel exactly), or the "
-                   "tracks of ais, radar or fused (AIS, radar and lidar) sensors ([perception] table)")
+PERCEPTION_HELP = ("what the controller knows of the traffic: truth (every vessel exactly), or the tracks of "
+                   "ais, radar or fused (AIS, radar and lidar) sensors (default: the scenario's "
+                   "[perception] traffic, itself truth by default)")
 REALTIME_HELP = ("cap each PANOC solve at the real-time budget (wall clock): the run then depends on "
                  "the machine's load; off by default, so runs are reproducible")
 
@@ -480,7 +481,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--solver", default="panoc", help=f"one of {', '.join(SOLVER_NAMES)} (default panoc)")
     d.add_argument("--realtime", action="store_true", help=REALTIME_HELP)
     d.add_argument("--animate", action="store_true", help="also write run.gif")
-    d.add_argument("--perception", default="truth", choices=PERCEPTION_MODES, help=PERCEPTION_HELP)
+    d.add_argument("--perception", default=None, choices=PERCEPTION_MODES, help=PERCEPTION_HELP)
     d.add_argument("--plant", default=None, metavar="NAME",
                    help="kinematic (default: the MPC's own model), dynamic (the boat in wind and "
                         "current behind the EVC rig) or can (the dynamic plant behind a CAN bus)")
@@ -542,7 +543,7 @@ def build_parser() -> argparse.ArgumentParser:
     su.add_argument("--plant", default="kinematic", choices=("kinematic", "dynamic", "can"),
                     help="the boat the runs dock (default kinematic); on dynamic or can every random "
                          "variant also gets random wind and current")
-    su.add_argument("--perception", default="truth", choices=PERCEPTION_MODES, help=PERCEPTION_HELP)
+    su.add_argument("--perception", default=None, choices=PERCEPTION_MODES, help=PERCEPTION_HELP)
     su.add_argument("--timeout", type=float, default=600.0, metavar="S",
                     help="wall-clock seconds per run before it counts as failed (default 600)")
     su.set_defaults(func=cmd_suite)

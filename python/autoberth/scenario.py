@@ -359,6 +359,7 @@ class Perception:
     """``[perception]``: the sensors and the tracker of ``--perception ais|radar|fused``."""
 
     seed: int = 0
+    traffic: str = "truth"  # the mode a run takes when none is given: one of PERCEPTION_MODES
     ais: AisSettings = field(default_factory=AisSettings)
     radar: RadarSettings = field(default_factory=RadarSettings)
     lidar: LidarSettings = field(default_factory=LidarSettings)
@@ -712,7 +713,7 @@ def _parse_sensors(c: _Checker, d: dict) -> Sensors:
     )
 
 
-_PERCEPTION_KEYS = ("seed", "ais", "radar", "lidar", "tracker")
+_PERCEPTION_KEYS = ("seed", "traffic", "ais", "radar", "lidar", "tracker")
 _AIS_KEYS = ("class", "vessels", "position_noise", "speed_noise", "heading_noise", "loss")
 _RADAR_KEYS = ("period", "range", "range_noise", "bearing_noise", "detection_probability", "clutter",
                "blind_zone")
@@ -785,7 +786,10 @@ def _parse_perception(c: _Checker, d: dict, traffic: tuple) -> Perception:
                               n_sigma=num(tk, "tracker", "n_sigma", 2.0, hi=10.0),
                               semi_axes=(float(axes[0]), float(axes[1])),
                               gate=num(tk, "tracker", "gate", 4.0, 0.0, 100.0, low_open=True))
-    return Perception(seed=c.integer(d, "seed", "perception.seed", default=0), ais=ais, radar=radar,
+    mode = c.string(d, "traffic", "perception.traffic", default="truth")
+    if mode not in PERCEPTION_MODES:
+        c.fail("perception.traffic", f"must be one of {', '.join(PERCEPTION_MODES)}, got {mode!r}")
+    return Perception(seed=c.integer(d, "seed", "perception.seed", default=0), traffic=mode, ais=ais, radar=radar,
                       lidar=lidar, tracker=tracker)
 
 

@@ -29,6 +29,7 @@ TRAFFIC_SNAPSHOTS = 5  # ellipses drawn per traffic vessel in the static figure
 _WATER = "#eef5fb"
 _LAND = "#9a9a9a"
 _TRAFFIC = "#d95f02"
+_TRACKED = "#7570b3"  # perceived tracks
 _TRACK = "#1f5fa8"
 _PATH = "#2ca02c"
 
@@ -202,6 +203,7 @@ def plot_run(run: RunResult, metrics: dict | None = None, clearances=None) -> Fi
                                           zorder=2))
                 cx, cy = vessel.center
                 ax.text(cx, cy, f"{t[k]:.0f}", fontsize=6, ha="center", va="center", color="k", zorder=5)
+        _plot_tracks(ax, run)
         # obstacles that appeared during the run (events), hatched
         base = {tuple(map(tuple, o)) for o in sc.harbor.obstacles}
         extra = {tuple(map(tuple, o)) for k in range(len(t)) for o in run.harbor_at(k).obstacles} - base
@@ -262,6 +264,26 @@ def plot_run(run: RunResult, metrics: dict | None = None, clearances=None) -> Fi
     ax_ms.set_ylabel("solve (ms)")
     ax_ms.grid(alpha=0.3)
     return fig
+
+
+def _plot_tracks(ax, run: RunResult) -> None:
+    """A run with perception: each track's centre over the run, beside the true traffic, and
+    the ellipse the controller was given at the track's last step (dashed)."""
+    if run.perception is None:
+        return
+    paths: dict[int, list] = {}
+    last: dict[int, object] = {}
+    for step in run.perception.log:
+        for tr, seen in zip(step.tracks, step.seen):
+            paths.setdefault(tr.id, []).append(tr.position)
+            last[tr.id] = seen
+    for j, (tid, pts) in enumerate(sorted(paths.items())):
+        xy = np.asarray(pts, float)
+        ax.plot(xy[:, 0], xy[:, 1], color=_TRACKED, lw=0.9, zorder=2, label="perceived tracks" if j == 0 else None)
+        ax.text(xy[-1, 0], xy[-1, 1], f"T{tid}", fontsize=6, color=_TRACKED, zorder=5)
+        v = last[tid]
+        ax.add_patch(PolygonPatch(_xy(traffic_ellipse(v, 0.0)), closed=True, fc="none", ec=_TRACKED,  # type: ignore[arg-type]
+                                  ls="--", lw=0.7, zorder=2))
 
 
 def _actual_nu(run: RunResult):

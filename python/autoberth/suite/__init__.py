@@ -328,7 +328,7 @@ class Task:
     timeout: float = DEFAULT_TIMEOUT_S
     plant: str = "kinematic"  # one of PLANTS
     weather: str = ""  # the weather column (:func:`_weather_of`); "": "calm" or "file"
-    perception: str = "truth"  # what the controller knows of the traffic (autoberth.perception)
+    perception: str | None = None  # what the controller knows of the traffic; None: the scenario's
 
 
 def _windy(env: Environment | None) -> bool:
@@ -351,7 +351,7 @@ def _folder_name(name: str) -> str:
 
 def make_tasks(scenarios: Sequence[Scenario], out: str | Path, *, random: int = 0, seed: int = 0,
                solver: str | Solver = "panoc", timeout: float = DEFAULT_TIMEOUT_S,
-               plant: str = "kinematic", perception: str = "truth") -> list[Task]:
+               plant: str = "kinematic", perception: str | None = None) -> list[Task]:
     """The suite's tasks, in order: each scenario, then its ``random`` variants (with random
     weather on a plant other than the kinematic one).
 
@@ -852,7 +852,7 @@ class SuiteResult:
 def run_suite(scenarios: Sequence[Scenario], out: str | Path, *, errors: Sequence[tuple[str, str]] = (),
               random: int = 0, seed: int = 0, workers: int | None = None, client=None,
               solver: str | Solver = "panoc", timeout: float = DEFAULT_TIMEOUT_S,
-              progress: bool = False, plant: str = "kinematic", perception: str = "truth") -> SuiteResult:
+              progress: bool = False, plant: str = "kinematic", perception: str | None = None) -> SuiteResult:
     """Run a suite and write its outputs into ``out``.
 
     ``errors`` (from :func:`collect`) become rows with status ``"error"`` after the runs.
