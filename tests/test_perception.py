@@ -91,6 +91,8 @@ def test_ais_sentences_decode_to_the_encoded_values_at_the_standards_resolution(
     ta = [r.t for r, _ in reports if r.mmsi == MMSI_BASE]
     tb = [r.t for r, _ in reports if r.mmsi == MMSI_BASE + 1]
     assert np.allclose(np.diff(ta), 10.0) and np.allclose(np.diff(tb), 30.0)
+    # the receiver was on before the run: each vessel's last report before t = 0 is heard at once
+    assert -10.0 <= ta[0] < 0.0 and -30.0 <= tb[0] < 0.0
     assert rx.dimensions[MMSI_BASE] == (6, 6, 3, 3)  # the static reports (messages 5 and 24B)
 
 
@@ -294,3 +296,15 @@ def test_cli_perception_flag(tmp_path):
     assert "perception radar:" in r.stdout
     assert json.loads((tmp_path / "metrics.json").read_text())["perception"]["tracks"] == 0
     assert (tmp_path / "tracks.csv").read_text().splitlines() == [",".join(TRACKS_HEADER)]
+
+
+def test_suite_runs_take_the_perception(tmp_path):
+    from autoberth import suite
+
+    sc = _short(FERRY, 10.0)
+    (task,) = suite.make_tasks([sc], tmp_path, perception="ais")
+    assert task.perception == "ais"
+    row = suite.run_one(task)
+    assert row["reason"] == "time limit" and "perception_mode" not in row
+    assert (Path(task.out_dir) / "tracks.csv").read_text().startswith(",".join(TRACKS_HEADER))
+    assert json.loads((Path(task.out_dir) / "metrics.json").read_text())["perception"]["mode"] == "ais"

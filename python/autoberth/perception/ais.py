@@ -13,8 +13,10 @@ class B   message 18 (CS): 3 min at 2 kn or less, 30 s from 2 to 14 kn, 15 s fro
 
 and its static report (message 5 for class A, message 24 part B for class B: the dimensions
 to bow, stern, port and starboard in whole metres) with its first position report and every
-6 minutes after. The first report of each vessel falls at a seeded moment within its first
-interval.
+6 minutes after. The receiver has been listening before the run starts: each vessel's last
+report before t = 0 fell at a seeded moment within its interval before it, and is heard at the
+first step (a run starts in a harbor whose traffic has been on AIS for a while, not with every
+transponder switched on at t = 0).
 
 A report holds what the transponder knows: the true position plus GNSS noise, the speed over
 ground and course over ground with noise, the true heading with noise, at the standard's
@@ -91,7 +93,9 @@ class AisReceiver:
         self.classes = [settings.class_of(tr.name) for tr in traffic]
         self._next: list[float] = []
         for tr, cls in zip(traffic, self.classes):
-            first = (float(rng.uniform(0.0, report_interval(cls, float(np.hypot(*tr.velocity)))))
+            # the receiver was on before the run: the last report before t = 0 fell at a seeded
+            # moment within the interval (it is heard at the first step)
+            first = (-float(rng.uniform(0.0, report_interval(cls, float(np.hypot(*tr.velocity)))))
                      if cls != "none" else math.inf)
             self._next.append(first)
         self._next_static = list(self._next)

@@ -1,34 +1,48 @@
 """The perception table of docs/results.md: every scenario given, docked with ``truth``, with
-``fused`` and with ``ais`` with every transponder of class B; one JSON object per run.
+``fused``, with ``ais`` with every transponder of class B, and the same with lost tracks held
+until ``delete_after`` however large they grow (``max_sigma`` 10 km); one JSON object per run.
 
     python -m autoberth.perception.measure scenarios/traffic/*.toml scenarios/busy/*.toml \\
         > docs/results/perception.jsonl
+
+``--only NAME`` (repeatable) runs only the runs of that name (``truth``, ``fused``,
+``ais-class-B``, ``ais-class-B-held``).
 """
 from __future__ import annotations
 
 import json
 import sys
 import time
+from dataclasses import replace
 
 from ..api import simulate
 from ..outputs.metrics import compute_metrics
 from ..scenario import load_scenario
 from . import with_ais_class
 
-RUNS = (("truth", None), ("fused", None), ("ais", "B"))
+RUNS = (("truth", None, False), ("fused", None, False), ("ais", "B", False), ("ais", "B", True))
 
 
-def measure(path: str) -> list[dict]:
+def _name(mode: str, ais_class: str | None, held: bool) -> str:
+    return mode + (f"-class-{ais_class}" if ais_class else "") + ("-held" if held else "")
+
+
+def measure(path: str, only: tuple[str, ...] = ()) -> list[dict]:
     base = load_scenario(path)
     rows = []
-    for mode, ais_class in RUNS:
+    for mode, ais_class, held in RUNS:
+        if only and _name(mode, ais_class, held) not in only:
+            continue
         sc = with_ais_class(base, ais_class) if ais_class else base
+        if held:
+            pc = sc.perception
+            sc = replace(sc, perception=replace(pc, tracker=replace(pc.tracker, max_sigma=1e4)))
         t0 = time.perf_counter()
         run = simulate(sc, perception=mode)
         m = compute_metrics(run)
         p = m.get("perception") or {}
         rows.append({
-            "scenario": path, "mode": mode + (f"-class-{ais_class}" if ais_class else ""),
+            "scenario": path, "mode": _name(mode, ais_class, held),
             "docked": m["docked"], "reason": m["reason"], "contact": m["collision"],
             "time_s": float(run.t[-1]), "replans": m["replans"], "time_held_s": m["time_held_s"],
             "holds": sum(e["event"] == "hold" for e in m["events"]),
@@ -44,8 +58,10 @@ def measure(path: str) -> list[dict]:
 
 
 def main(argv: list[str]) -> int:
-    for path in argv:
-        for row in measure(path):
+    only = tuple(argv[i + 1] for i, a in enumerate(argv) if a == "--only")
+    paths = [a for i, a in enumerate(argv) if a != "--only" and (i == 0 or argv[i - 1] != "--only")]
+    for path in paths:
+        for row in measure(path, only):
             print(json.dumps(row), flush=True)
     return 0
 
