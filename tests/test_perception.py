@@ -203,7 +203,7 @@ def test_tracker_confirms_crossing_vessels_with_their_velocity():
 
 def test_a_lost_track_grows_and_is_dropped():
     vessels = (_vessel(-120.0, 60.0, 2.0, 0.0),)
-    settings = TrackerSettings(delete_after=30.0)
+    settings = TrackerSettings(coast=30.0)  # a radar-only track: `coast`, not `delete_after`
     run = _radar_run(vessels, 100.0, lost_after=50.0, settings=settings, seed=None)
     sigma = {t: tracks[0].sigma for t, tracks, _ in run if tracks}
     assert sigma[45.0] < sigma[60.0] < sigma[75.0]  # held, and grown with the age of its last update

@@ -344,7 +344,8 @@ class TrackerSettings:
 
     process_noise: float = 0.005  # m^2/s^3, the constant-velocity model's acceleration density
     confirm: int = 3  # radar and lidar detections before a track is confirmed (AIS: at once)
-    delete_after: float = 200.0  # s without an update before a track is dropped
+    delete_after: float = 200.0  # s without an update before a track with AIS reports is dropped
+    coast: float = 10.0  # s without an update before a track with none (radar, lidar) is dropped
     max_sigma: float = 30.0  # m: a track whose position standard deviation grows past this is dropped
     n_sigma: float = 2.0  # the ellipse grows by this many position standard deviations
     semi_axes: tuple[float, float] = (6.0, 2.5)  # m, the size of a vessel no AIS report describes
@@ -718,7 +719,7 @@ _AIS_KEYS = ("class", "vessels", "position_noise", "speed_noise", "heading_noise
 _RADAR_KEYS = ("period", "range", "range_noise", "bearing_noise", "detection_probability", "clutter",
                "blind_zone")
 _LIDAR_KEYS = ("period", "range", "angle_resolution", "range_noise")
-_TRACKER_KEYS = ("process_noise", "confirm", "delete_after", "max_sigma", "n_sigma", "semi_axes", "gate")
+_TRACKER_KEYS = ("process_noise", "confirm", "delete_after", "coast", "max_sigma", "n_sigma", "semi_axes", "gate")
 MAX_LIDAR_RANGE = 100.0  # m: the scanner's reach
 
 
@@ -782,6 +783,7 @@ def _parse_perception(c: _Checker, d: dict, traffic: tuple) -> Perception:
     tracker = TrackerSettings(process_noise=num(tk, "tracker", "process_noise", 0.005, 0.0, 100.0, low_open=True),
                               confirm=confirm,
                               delete_after=num(tk, "tracker", "delete_after", 200.0, 1.0, 3600.0),
+                              coast=num(tk, "tracker", "coast", 10.0, 1.0, 3600.0),
                               max_sigma=num(tk, "tracker", "max_sigma", 30.0, 0.0, 1e4, low_open=True),
                               n_sigma=num(tk, "tracker", "n_sigma", 2.0, hi=10.0),
                               semi_axes=(float(axes[0]), float(axes[1])),

@@ -12,7 +12,8 @@ tracker and hands the controller one ``Traffic`` per confirmed track:
   deviation along its most uncertain direction. The prediction grows that deviation with the
   age of the last update (the constant-velocity model's process noise and the velocity's
   uncertainty), so a 30 s old class B report is a big ellipse; a track not updated for
-  ``delete_after`` s, or grown past ``max_sigma``, is dropped;
+  ``delete_after`` s (``coast`` s if no AIS report reached it), or grown past ``max_sigma``, is
+  dropped;
 - heading: the last AIS true heading; else the track's course when it moves faster than
   0.5 m/s; else none, and the ellipse is a circle of the larger semi-axis.
 

@@ -19,8 +19,10 @@ Start, confirmation, deletion
     report is not clutter). Radar and lidar detections start tentative tracks, confirmed after
     ``confirm`` associated detections (``MultiMeasurementInitiator``); a tentative track not
     updated for 2.5 radar periods is forgotten. A confirmed track is predicted at every step
-    and dropped when it has had no update for ``delete_after`` s or when its position's
-    standard deviation passes ``max_sigma``.
+    and dropped when it has had no update for ``delete_after`` s (a track with AIS reports: a
+    class B vessel at 2 kn or less reports every 3 minutes) or ``coast`` s (a track with none: a
+    radar or lidar track that is not seen again is a vessel gone out of sight or a false one),
+    or when its position's standard deviation passes ``max_sigma``.
 """
 from __future__ import annotations
 
@@ -200,7 +202,8 @@ class Tracker:
             ts_state = TrackState(id=self.ids[id(tr)], mmsi=self.mmsi.get(id(tr)), position=(sv[0], sv[2]),
                                   velocity=(sv[1], sv[3]), covariance=cov, age=age,
                                   heading=self.heading.get(id(tr)))
-            if age > self.s.delete_after or ts_state.sigma > self.s.max_sigma:
+            limit = self.s.delete_after if ts_state.mmsi is not None else self.s.coast
+            if age > limit or ts_state.sigma > self.s.max_sigma:
                 self.deleted += 1
                 continue
             keep.append(tr)
