@@ -308,3 +308,40 @@ def test_suite_runs_take_the_perception(tmp_path):
     assert row["reason"] == "time limit" and "perception_mode" not in row
     assert (Path(task.out_dir) / "tracks.csv").read_text().startswith(",".join(TRACKS_HEADER))
     assert json.loads((Path(task.out_dir) / "metrics.json").read_text())["perception"]["mode"] == "ais"
+
+
+# -- the map from the lidar ------------------------------------------------------------------
+
+def test_the_lidar_finds_an_uncharted_dinghy_and_the_route_goes_round_it(tmp_path):
+    from shapely.geometry import LineString, Polygon
+
+    from autoberth import geometry
+    from autoberth.api import route
+    from autoberth.perception.measure import dinghy_scenario
+
+    sc = dinghy_scenario()
+    r = simulate(sc, perception="fused")
+    assert r.docked
+    sensed = [e for e in r.events if e["event"] == "sensed_obstacle"]
+    assert len(sensed) == 1 and sensed[0]["t"] <= 10.0  # found within 10 s of the start
+    k = int(round(sensed[0]["t"] / r.dt))
+    dinghy = Polygon(sc.harbor.obstacles[-1])
+    assert dinghy.distance(geometry.hull_polygon(r.eta[k], sc.vessel.length, sc.vessel.beam)) <= 100.0
+    assert any(e["event"] == "replan" and "harbor changed" in e["detail"] and e["t"] == sensed[0]["t"]
+               for e in r.events)
+    # the margin to the true dinghy, every row: the route went round it with the safety margin
+    gaps = [dinghy.distance(geometry.hull_polygon(eta, sc.vessel.length, sc.vessel.beam)) for eta in r.eta]
+    assert min(gaps) >= sc.harbor.safety_margin
+    # the chart the controller planned on had no dinghy at first: its first route crossed it
+    charted = route(sc).path
+    uncharted = route(replace(sc, harbor=Perceiver(sc, "fused").chart(sc.harbor))).path
+    assert dinghy.distance(LineString(uncharted)) == 0.0 and dinghy.distance(LineString(charted)) > 0.0
+    write_outputs(r, tmp_path)
+    assert "sensed_obstacle" in (tmp_path / "events.csv").read_text()
+
+
+def test_uncharted_must_name_an_obstacle():
+    doc = tomllib.loads((ROOT / "scenarios/small.toml").read_text())
+    doc["perception"] = {"uncharted": ["dinghy"]}
+    with pytest.raises(ScenarioError, match=r"perception.uncharted\[0\]: no obstacle of harbor.obstacles is named"):
+        parse_scenario(doc, "x.toml")

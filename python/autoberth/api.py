@@ -8,7 +8,7 @@ True
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
 
@@ -126,8 +126,10 @@ def simulate(scenario: Scenario | str | Path, *, solver: str | Solver = "panoc",
         raise ValueError("bus faults and geodesy are settings of plant='can'")
     if isinstance(plant, str):
         plant = make_plant(plant, config.sizes.dt, scenario=sc, vessel=vessel)
-    controller = Controller(sc, solver, config)
     perceiver = None if perception == "truth" else Perceiver(sc, perception)
+    # the controller plans on the chart: without the obstacles the sensors must find
+    chart = sc.harbor if perceiver is None else perceiver.chart(sc.harbor)
+    controller = Controller(sc if chart is sc.harbor else replace(sc, harbor=chart), solver, config)
     return sim.run(sc, controller, plant, World(sc), record_predictions=record_predictions,
                    progress=progress, on_step=on_step, perceiver=perceiver)
 

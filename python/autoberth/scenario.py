@@ -361,6 +361,9 @@ class Perception:
 
     seed: int = 0
     traffic: str = "truth"  # the mode a run takes when none is given: one of PERCEPTION_MODES
+    # names of harbor obstacles that are in the water but not on the chart: the sensors must
+    # find them (with perception; truth knows them)
+    uncharted: tuple[str, ...] = ()
     ais: AisSettings = field(default_factory=AisSettings)
     radar: RadarSettings = field(default_factory=RadarSettings)
     lidar: LidarSettings = field(default_factory=LidarSettings)
@@ -492,7 +495,7 @@ def parse_scenario(doc: dict, source: str = "<memory>") -> Scenario:
     env_doc = c.table(doc, "environment", "environment", default=None)
     environment = None if env_doc is None else _parse_environment(c, env_doc)
     sensors = _parse_sensors(c, c.table(doc, "sensors", "sensors", default={}))
-    perception = _parse_perception(c, c.table(doc, "perception", "perception", default={}), traffic)
+    perception = _parse_perception(c, c.table(doc, "perception", "perception", default={}), traffic, harbor)
 
     return c.build(
         "scenario", Scenario,
@@ -714,7 +717,7 @@ def _parse_sensors(c: _Checker, d: dict) -> Sensors:
     )
 
 
-_PERCEPTION_KEYS = ("seed", "traffic", "ais", "radar", "lidar", "tracker")
+_PERCEPTION_KEYS = ("seed", "traffic", "uncharted", "ais", "radar", "lidar", "tracker")
 _AIS_KEYS = ("class", "vessels", "position_noise", "speed_noise", "heading_noise", "loss")
 _RADAR_KEYS = ("period", "range", "range_noise", "bearing_noise", "detection_probability", "clutter",
                "blind_zone")
@@ -723,7 +726,7 @@ _TRACKER_KEYS = ("process_noise", "confirm", "delete_after", "coast", "max_sigma
 MAX_LIDAR_RANGE = 100.0  # m: the scanner's reach
 
 
-def _parse_perception(c: _Checker, d: dict, traffic: tuple) -> Perception:
+def _parse_perception(c: _Checker, d: dict, traffic: tuple, harbor: Harbor) -> Perception:
     """[perception]: every number checked against its range, one line naming the key."""
     c.keys(d, "perception", _PERCEPTION_KEYS)
 
@@ -788,10 +791,17 @@ def _parse_perception(c: _Checker, d: dict, traffic: tuple) -> Perception:
                               n_sigma=num(tk, "tracker", "n_sigma", 2.0, hi=10.0),
                               semi_axes=(float(axes[0]), float(axes[1])),
                               gate=num(tk, "tracker", "gate", 4.0, 0.0, 100.0, low_open=True))
+    uncharted = c.array(d, "uncharted", "perception.uncharted", default=[])
+    known = [n for n in harbor.obstacle_names if n]
+    for i, name in enumerate(uncharted):
+        if not isinstance(name, str) or name not in known:
+            c.fail(f"perception.uncharted[{i}]", f"no obstacle of harbor.obstacles is named {name!r}"
+                   + (f" (obstacles: {', '.join(known)})" if known else " (the obstacles have no names)"))
     mode = c.string(d, "traffic", "perception.traffic", default="truth")
     if mode not in PERCEPTION_MODES:
         c.fail("perception.traffic", f"must be one of {', '.join(PERCEPTION_MODES)}, got {mode!r}")
-    return Perception(seed=c.integer(d, "seed", "perception.seed", default=0), traffic=mode, ais=ais, radar=radar,
+    return Perception(seed=c.integer(d, "seed", "perception.seed", default=0), traffic=mode,
+                      uncharted=tuple(dict.fromkeys(uncharted)), ais=ais, radar=radar,
                       lidar=lidar, tracker=tracker)
 
 

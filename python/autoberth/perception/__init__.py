@@ -31,6 +31,7 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon as ShapelyPolygon
 
+from .. import geometry
 from ..bus.geodesy import frame_for
 from ..scenario import PERCEPTION_MODES, Scenario, Traffic
 from .ais import AisReceiver
@@ -43,6 +44,13 @@ CHART_MASK = 1.5  # m: detections this close to the chart's obstacles or shore a
 LIDAR_GAP = 1.5  # m between neighbouring lidar returns of one cluster
 LIDAR_MIN_POINTS = 3
 RADAR_MASK = 3.0  # standard deviations of a radar return within which the chart claims it
+MAP_AFTER = 5.0  # s a track must have been stationary before it is a static obstacle
+MAP_DRIFT = 3.0  # m it may have moved since it began (a radar-started track begins 2 m off)
+MAP_SPEED = 0.5  # m/s its speed must stay under
+MAP_CLEAR = 15.0  # m from every AIS track (a vessel's own duplicate track is no obstacle)
+MAP_MATCH = 3.0  # m between a lidar cluster and the track it belongs to
+MAP_SCANS = 3  # lidar scans of a track needed, and kept, for its rectangle
+MAP_MIN_SIDE = 0.5  # m
 MOVING_SPEED = 0.5  # m/s: a track this fast has a course for its ellipse
 
 
@@ -83,6 +91,11 @@ class Perceiver:
                        "lidar_scans": 0, "lidar_clusters": 0}
         self._water_for: object = None
         self._water = None
+        self.uncharted = set(p.uncharted)
+        self.sensed: list[np.ndarray] = []  # the obstacles the lidar found, in order
+        self.events: list[dict] = []  # {"t", "event": "sensed_obstacle", "detail"}
+        self._chart_of: tuple = (None, -1, None)  # (the true harbor, len(sensed), its chart)
+        self._points: dict[int, list[np.ndarray]] = {}  # track id -> its lidar clusters' points
 
     def _water_mask(self, harbor):
         if self._water_for is not harbor:
@@ -95,12 +108,30 @@ class Perceiver:
             self._water_for = harbor
         return self._water
 
+    def chart(self, harbor):
+        """The harbor as the boat's chart has it: the true ``harbor`` without the uncharted
+        obstacles, with every obstacle the lidar found (``sensed-1``, ...). The same object
+        while neither changes (the controller rebuilds its map when the harbor object
+        changes); ``harbor`` itself when there is nothing to take out or add."""
+        if not self.uncharted and not self.sensed:
+            return harbor
+        if self._chart_of[0] is harbor and self._chart_of[1] == len(self.sensed):
+            return self._chart_of[2]
+        names = harbor.obstacle_names or (None,) * len(harbor.obstacles)
+        keep = [(n, o) for n, o in zip(names, harbor.obstacles) if n is None or n not in self.uncharted]
+        keep += [(f"sensed-{i + 1}", tuple((float(x), float(y)) for x, y in poly))
+                 for i, poly in enumerate(self.sensed)]
+        chart = replace(harbor, obstacles=tuple(o for _, o in keep), obstacle_names=tuple(n for n, _ in keep))
+        self._chart_of = (harbor, len(self.sensed), chart)
+        return chart
+
     def observe(self, t: float, own_eta, traffic: tuple[Traffic, ...], harbor) -> tuple[Traffic, ...]:
         """The traffic the controller sees at ``t``: the sensors of this step against the true
-        ``traffic`` and ``harbor``, the tracker, the tracks as vessels."""
+        ``traffic`` and ``harbor``, the tracker, the tracks as vessels. Detections are masked
+        with the chart (:meth:`chart`), not with the true harbor."""
         s, tk = self.scenario.perception, self.tracker
         own = np.asarray(own_eta, float)[:2]
-        water = self._water_mask(harbor)
+        water = self._water_mask(self.chart(harbor))
         dets = []
         if self.ais is not None:
             for rep in self.ais.receive(t, traffic):
@@ -122,17 +153,56 @@ class Perceiver:
                 self.counts["radar_masked"] += int((~wet).sum())
                 dets += [tk.radar_detection(r, max(s.radar.range_noise, 0.1), max(s.radar.bearing_noise, 0.05))
                          for r, w in zip(rets, wet) if w]
+        clusters = []
         if self.lidar is not None and self.lidar.due(t):
             scan = self.lidar.scan(t, own, traffic, harbor)
             self.counts["lidar_scans"] += 1
-            for centre, sigma in lidar_clusters(scan.points(), water):
+            clusters = lidar_clusters(scan.points(), water, with_points=True)
+            for centre, sigma, _pts in clusters:
                 self.counts["lidar_clusters"] += 1
                 dets.append(tk.lidar_detection(t, centre, sigma))
         tk.update(dets)
         tracks = tk.tracks_at(t)
+        if clusters:
+            tracks = self._map(t, tracks, clusters)
         seen = tuple(self.as_traffic(tr) for tr in tracks)
         self.log.append(StepLog(t, tracks, seen))
         return seen
+
+    def _map(self, t: float, tracks: list[TrackState], clusters) -> list[TrackState]:
+        """Tracks that are static obstacles: no AIS report, stationary since they began
+        (``MAP_AFTER`` s, within ``MAP_DRIFT`` m, slower than ``MAP_SPEED``), ``MAP_CLEAR`` m
+        from every AIS track, seen by the lidar. Each becomes an obstacle of the chart, the
+        rectangle of its lidar returns (at least ``MAP_MIN_SIDE`` a side), and leaves the
+        tracker; its returns are the chart's from then on."""
+        for centre, _sigma, pts in clusters:
+            near = [tr for tr in tracks if math.dist(tr.position, centre) <= MAP_MATCH]
+            if near:
+                tr = min(near, key=lambda tr: math.dist(tr.position, centre))
+                self._points.setdefault(tr.id, []).append(pts)
+                del self._points[tr.id][:-MAP_SCANS]
+        ais = [tr for tr in tracks if tr.mmsi is not None]
+        out = []
+        for tr in tracks:
+            first = self.tracker.first.get(tr.id)
+            pts = self._points.get(tr.id)
+            if (tr.mmsi is None and first is not None and pts and len(pts) >= MAP_SCANS
+                    and t - first[0] >= MAP_AFTER and math.dist(first[1], tr.position) <= MAP_DRIFT
+                    and math.hypot(*tr.velocity) < MAP_SPEED
+                    and all(math.dist(a.position, tr.position) > MAP_CLEAR for a in ais)):
+                poly = _rectangle(np.vstack(pts))
+                self.sensed.append(poly)
+                self.tracker.drop(tr.id)
+                self._points.pop(tr.id, None)
+                w = float(np.hypot(*(poly[1] - poly[0])))
+                h = float(np.hypot(*(poly[2] - poly[1])))
+                c = poly.mean(axis=0)
+                self.events.append({"t": float(t), "event": "sensed_obstacle",
+                                    "detail": f"sensed-{len(self.sensed)}: {w:.1f} m x {h:.1f} m at "
+                                              f"({c[0]:.1f}, {c[1]:.1f}), from the lidar (track {tr.id})"})
+                continue
+            out.append(tr)
+        return out
 
     def as_traffic(self, tr: TrackState) -> Traffic:
         """A track as a vessel for the controller (its ellipse grown with its uncertainty)."""
@@ -164,10 +234,19 @@ class Perceiver:
         return out
 
 
-def lidar_clusters(points: np.ndarray, water) -> list[tuple[tuple[float, float], float]]:
+def _rectangle(points: np.ndarray) -> np.ndarray:
+    """(4, 2) the smallest rotated rectangle round ``points``, each side at least
+    ``MAP_MIN_SIDE``, counter-clockwise."""
+    shape = shapely.MultiPoint(points).buffer(MAP_MIN_SIDE / 2, quad_segs=2).minimum_rotated_rectangle
+    xy = np.asarray(shape.exterior.coords, float)[:-1]
+    return geometry.orient_ccw(xy)
+
+
+def lidar_clusters(points: np.ndarray, water, with_points: bool = False) -> list:
     """Clusters of the lidar returns off the chart: neighbours in beam order closer than
     ``LIDAR_GAP``, at least ``LIDAR_MIN_POINTS``; each as its centroid and a standard deviation
-    of half its extent (at least 0.5 m: a lidar sees the near side of a hull, not its middle)."""
+    of half its extent (at least 0.5 m: a lidar sees the near side of a hull, not its middle),
+    and with ``with_points`` the cluster's points."""
     if len(points) == 0:
         return []
     pts = points[shapely.contains_xy(water, points[:, 0], points[:, 1])]
@@ -187,7 +266,8 @@ def lidar_clusters(points: np.ndarray, water) -> list[tuple[tuple[float, float],
             continue
         c = pts[g].mean(axis=0)
         extent = float(np.max(np.hypot(*(pts[g] - c).T)))
-        out.append(((float(c[0]), float(c[1])), max(0.5, 0.5 * extent)))
+        item = ((float(c[0]), float(c[1])), max(0.5, 0.5 * extent))
+        out.append((*item, pts[g]) if with_points else item)
     return out
 
 

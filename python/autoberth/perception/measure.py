@@ -6,18 +6,23 @@ until ``delete_after`` however large they grow (``max_sigma`` 10 km); one JSON o
         > docs/results/perception.jsonl
 
 ``--only NAME`` (repeatable) runs only the runs of that name (``truth``, ``fused``,
-``ais-class-B``, ``ais-class-B-held``).
+``ais-class-B``, ``ais-class-B-held``). ``--dinghy`` docks :func:`dinghy_scenario` with
+``truth`` and ``fused`` instead:
+
+    python -m autoberth.perception.measure --dinghy > docs/results/perception-dinghy.jsonl
 """
 from __future__ import annotations
 
 import json
 import sys
 import time
+import tomllib
 from dataclasses import replace
+from pathlib import Path
 
 from ..api import simulate
 from ..outputs.metrics import compute_metrics
-from ..scenario import load_scenario
+from ..scenario import Scenario, load_scenario, parse_scenario
 from . import with_ais_class
 
 RUNS = (("truth", None, False), ("fused", None, False), ("ais", "B", False), ("ais", "B", True))
@@ -49,6 +54,7 @@ def measure(path: str, only: tuple[str, ...] = ()) -> list[dict]:
             "min_clearance_vessels_m": min([c for c in m["min_clearance_per_vessel_m"] if c is not None],
                                            default=None),
             "min_clearance_m": m["min_clearance_m"],
+            "sensed_obstacles": [e["detail"] for e in m["events"] if e["event"] == "sensed_obstacle"],
             **{k: p[k] for k in ("rms_position_error_m", "track_breaks", "false_tracks", "tracks",
                                  "tracked_fraction", "ais_sent", "ais_lost", "radar_returns", "radar_clutter",
                                  "lidar_clusters") if k in p},
@@ -57,7 +63,41 @@ def measure(path: str, only: tuple[str, ...] = ()) -> list[dict]:
     return rows
 
 
+DINGHY = ((33.5, 20.8), (36.5, 20.8), (36.5, 22.2), (33.5, 22.2))  # 3 m x 1.4 m, on small.toml's first leg
+
+
+def dinghy_scenario() -> Scenario:
+    """``scenarios/small.toml`` with a moored dinghy in its fairway (on the route's first leg),
+    not on the chart (``[perception] uncharted``)."""
+    doc = tomllib.loads((Path(__file__).resolve().parents[3] / "scenarios/small.toml").read_text())
+    doc["harbor"]["obstacles"].append({"name": "dinghy", "vertices": [list(v) for v in DINGHY]})
+    doc["perception"] = {"uncharted": ["dinghy"]}
+    return parse_scenario(doc, "small.toml + an uncharted dinghy")
+
+
+def measure_dinghy() -> list[dict]:
+    from shapely.geometry import Polygon
+
+    from .. import geometry
+
+    sc = dinghy_scenario()
+    dinghy = Polygon(DINGHY)
+    rows = []
+    for mode in ("truth", "fused"):
+        run = simulate(sc, perception=mode)
+        gaps = [dinghy.distance(geometry.hull_polygon(e, sc.vessel.length, sc.vessel.beam)) for e in run.eta]
+        rows.append({"scenario": sc.source, "mode": mode, "docked": bool(run.docked), "reason": run.reason,
+                     "time_s": float(run.t[-1]), "min_clearance_to_dinghy_m": round(min(gaps), 3),
+                     "replans": run.replans,
+                     "events": [e for e in run.events if e["event"] in ("sensed_obstacle", "replan", "hold")]})
+    return rows
+
+
 def main(argv: list[str]) -> int:
+    if "--dinghy" in argv:
+        for row in measure_dinghy():
+            print(json.dumps(row), flush=True)
+        return 0
     only = tuple(argv[i + 1] for i, a in enumerate(argv) if a == "--only")
     paths = [a for i, a in enumerate(argv) if a != "--only" and (i == 0 or argv[i - 1] != "--only")]
     for path in paths:

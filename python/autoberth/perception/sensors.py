@@ -79,9 +79,14 @@ class Radar:
         o = np.asarray(own_xy, float)
         targets = [(np.asarray(tr.center, float), "vessel") for tr in traffic]
         for ring in _rings(harbor):
+            pts: list[np.ndarray] = []
             for p, q in zip(ring, np.roll(ring, -1, axis=0)):
                 n = max(int(math.ceil(np.hypot(*(q - p)) / EDGE_SPACING)), 1)
-                targets += [(p + (q - p) * (k / n), "edge") for k in range(n)]
+                for k in range(n):  # one return per EDGE_SPACING: the radar resolves no finer
+                    x = p + (q - p) * (k / n)
+                    if all(np.hypot(*(x - y)) >= EDGE_SPACING for y in pts[-4:] + pts[:1]):
+                        pts.append(x)
+            targets += [(x, "edge") for x in pts]
         out = []
         for pos, source in targets:
             d = pos - o

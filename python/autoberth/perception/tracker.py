@@ -106,6 +106,7 @@ class Tracker:
         self.ids: dict[int, int] = {}  # id(track) -> its number
         self.mmsi: dict[int, int] = {}  # id(track) -> the MMSI of its AIS reports
         self.heading: dict[int, float | None] = {}
+        self.first: dict[int, tuple[float, tuple[float, float]]] = {}  # id -> (t, position) when confirmed
         self._count = 0
         self.deleted = 0
 
@@ -189,6 +190,12 @@ class Tracker:
         self._count += 1
         self.ids[id(tr)] = self._count
         self.tracks.append(tr)
+        sv = np.asarray(tr[0].state_vector, float).ravel()
+        self.first[self._count] = (seconds(tr[0].timestamp), (float(sv[0]), float(sv[2])))
+
+    def drop(self, number: int) -> None:
+        """Forget the track of that number (it became a static obstacle)."""
+        self.tracks = [tr for tr in self.tracks if self.ids[id(tr)] != number]
 
     def tracks_at(self, t: float) -> list[TrackState]:
         """The confirmed tracks predicted to ``t`` s, after dropping the lost ones."""

@@ -173,7 +173,7 @@ def run(scenario: Scenario, controller, plant, world, *, record_predictions: boo
         seen_traffic = (traffic_log[-1] if perceiver is None
                         else perceiver.observe(t, etas[-1], traffic_log[-1], world.harbor))
         res = controller.step(Snapshot(t=t, eta=eta, nu=nu_prev, traffic=seen_traffic,
-                                       harbor=world.harbor))
+                                       harbor=world.harbor if perceiver is None else perceiver.chart(world.harbor)))
         solve_ms.append(res.outcome.solve_ms)
         status.append(res.outcome.status)
         iters.append(res.outcome.iterations)
@@ -222,7 +222,8 @@ def run(scenario: Scenario, controller, plant, world, *, record_predictions: boo
         padded_obstacles=list(controller.map.planner_map.obstacles),
         padded_boundary=controller.map.planner_map.boundary,
         predictions=preds, reason=reason, traffic_log=traffic_log, harbor_log=harbor_log,
-        events=sorted(events + sup.log + list(getattr(plant, "events", [])), key=lambda e: e["t"]),
+        events=sorted(events + sup.log + list(getattr(plant, "events", []))
+                      + (perceiver.events if perceiver is not None else []), key=lambda e: e["t"]),
         replans=sup.replans,
         time_held_s=sup.time_held, solver_iterations=np.array(iters, dtype=int), modes=modes,
         nu_actual=np.array(nu_actual, float).reshape(-1, 3),
