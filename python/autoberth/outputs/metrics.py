@@ -294,4 +294,9 @@ def compute_metrics(run: RunResult, clearances: tuple[np.ndarray, np.ndarray] | 
         # the traffic margin, the closest distance to each vessel, the encounters (outputs.traffic)
         **traffic_metrics(run, per_vessel),
     }
+    p = getattr(run, "perception", None)
+    if p is not None:  # a run with sensors: what they did, how good the tracks were
+        from ..perception.quality import track_quality
+
+        m["perception"] = {"mode": p.mode, **p.stats(), **track_quality(p.log, run.traffic_log)}
     return m
