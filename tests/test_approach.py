@@ -171,7 +171,7 @@ def test_no_progress_asks_for_another_approach_then_gives_up(small):
     assert first in requests[0].exclude  # the approach that got stuck is not planned again
     # one event per time without progress, and the last one's verdict
     assert len(stuck) == config.supervisor.max_stuck + 2 and sup.verdict == "stuck"
-    assert stuck[-1]["detail"] == f"{config.supervisor.max_stuck} re-plans made no progress"
+    assert stuck[-1]["detail"].startswith(f"{config.supervisor.max_stuck} re-plans made no progress; nearest ")
     assert stuck[0]["t"] == pytest.approx(config.supervisor.stuck_time, abs=0.25)
 
 

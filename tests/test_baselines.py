@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from autoberth import ocp
+from autoberth.control.problem import StaticSlots
 from autoberth.ocp import NU, Formulation, ParamLayout, Sizes
 from autoberth.solvers import casadi_nlp
 
@@ -27,8 +28,9 @@ def realistic_p(sizes: Sizes = SIZES, *, eta0=(0.0, 0.0, 0.0), nu_prev=(1.0, 0.0
     for i, (a_x, a_y, b) in enumerate(_box(-15, 60, -15, 20)):
         boundary[i] = ocp.BOUNDARY.encode(normal=(a_x, a_y), offset=b)
     static = lay.empty("static")
-    for i, box in enumerate([_box(8, 13, -4, 1.8), _box(14, 18, 6, 10)]):
-        static[i] = ocp.STATIC.encode(halfspaces=box, scale=1e-3)  # size normalisation
+    piers = [np.array([(x0, y0), (x1, y0), (x1, y1), (x0, y1)], float)
+             for x0, x1, y0, y1 in ((8, 13, -4, 1.8), (14, 18, 6, 10))]
+    static[:2] = StaticSlots(piers).encoded  # the controller's slots (capped hinges, normalised)
     moving = lay.empty("moving")  # off slots still get evaluated: unit semi-axes, not 0 (NaN)
     moving[0] = ocp.MOVING.encode(center=(24, -9), velocity=(0, 0.8), semi_axes=(6, 3), rotation=np.pi / 2)
     path = np.column_stack([np.linspace(0, 20, sizes.n_path), np.linspace(0, 3, sizes.n_path)])
@@ -102,7 +104,10 @@ def test_converges_within_bounds(name, solvers, cold, p):
 @pytest.mark.parametrize("name", NAMES)
 def test_cost_is_the_common_judge(name, cold, form, p):
     out = cold[name]
-    assert out.cost == pytest.approx(float(form.cost_function(out.nu.ravel(), p)), rel=1e-12)
+    # multiple shooting reports its NLP's objective, at states that satisfy the dynamics to the
+    # solver's tolerance: the rolled-out cost of its plan agrees to about 1e-10 with the
+    # controller's obstacle slots in the way (1e-12 when the fixture's piers were near-flat)
+    assert out.cost == pytest.approx(float(form.cost_function(out.nu.ravel(), p)), rel=1e-9)
     assert out.cost < float(form.cost_function(cruise().ravel(), p))
 
 

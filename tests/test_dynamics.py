@@ -342,10 +342,15 @@ def test_the_mpc_settings_for_the_plant_are_derived_from_the_vessel_model():
     ferry = Traffic(center=(0.0, 0.0), velocity=(0.0, 1.0), semi_axes=(12.0, 4.0), heading=0.0)
     fast = Traffic(center=(0.0, 0.0), velocity=(3.0, 0.0), semi_axes=(8.0, 3.0), heading=0.0)
     moored = Traffic(center=(0.0, 0.0), velocity=(0.0, 0.0), semi_axes=(6.0, 2.2), heading=0.0)
-    assert spec.traffic_margin(ferry) == PLANT_TRAFFIC_BUFFER
-    assert spec.traffic_margin(fast) == pytest.approx(PLANT_TRAFFIC_LAG * 3.0)
-    assert spec.traffic_margin(moored) == 0.0
-    assert kin.traffic_margin(ferry) == kin.traffic_margin(fast) == 0.0
+    # every plant keeps harbor.traffic_margin (hull to hull) from moving vessels: the ellipse
+    # grows by what it asks beyond the safety margin, or by the plant's lag, whichever is more
+    keep = sc.harbor.traffic_margin - sc.harbor.safety_margin
+    assert spec.vessel_margin == kin.vessel_margin == pytest.approx(keep) and keep > 0
+    assert spec.traffic_margin(ferry) == pytest.approx(max(PLANT_TRAFFIC_BUFFER, PLANT_TRAFFIC_LAG * 1.0, keep))
+    assert spec.traffic_margin(fast) == pytest.approx(max(PLANT_TRAFFIC_LAG * 3.0, keep))
+    assert spec.traffic_margin(fast) > kin.traffic_margin(fast)  # the lagging boat keeps more
+    assert spec.traffic_margin(moored) == kin.traffic_margin(moored) == 0.0
+    assert kin.traffic_margin(ferry) == kin.traffic_margin(fast) == pytest.approx(keep)
 
 
 def test_dock_uses_the_settings_for_its_plant(monkeypatch):

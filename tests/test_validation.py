@@ -497,11 +497,11 @@ CASES: list[Case] = [
          "rollout: the plan needs shape (40, 3) or (120,), got (39, 3)"),
     # --- solvers -------------------------------------------------------------------------------
     Case("solver", "PanocSolver.solve: p one entry short", lambda: panoc().solve(P0[:-1], WARM), ValueError,
-         "panoc: parameter vector needs shape (552,), got (551,)"),
+         "panoc: parameter vector needs shape (760,), got (759,)"),
     Case("solver", "PanocSolver.solve: NaN in eta_f", lambda: panoc().solve(p_with(6, NAN), WARM), ValueError,
          "panoc: parameter vector is not finite in block(s) eta_f (p[6] = nan)"),
     Case("solver", "PanocSolver.solve: inf in the path", lambda: panoc().solve(p_with(LAY.size - 1, INF), WARM),
-         ValueError, "panoc: parameter vector is not finite in block(s) path (p[551] = inf)"),
+         ValueError, "panoc: parameter vector is not finite in block(s) path (p[759] = inf)"),
     Case("solver", "PanocSolver.solve: all-zero p (nu_min == nu_max)",
          lambda: panoc().solve(np.zeros(LAY.size), WARM), ValueError,
          "panoc: nu_max must exceed nu_min in every component (PANOC works on z = (nu - nu_min) / "
@@ -530,10 +530,10 @@ CASES: list[Case] = [
          "Formulation needs an autoberth.ocp.Sizes, got int"),
     Case("solver", "PanocSolver(Sizes(horizon=20)) (not the compiled sizes)",
          lambda: __import__("autoberth.solvers.panoc", fromlist=["x"]).PanocSolver(Sizes(horizon=20)),
-         RuntimeError, "the compiled solver has 552 parameters and 120 decision variables, but sizes "
-                       "N20_dt250ms_O16_D4_P10_B8 need 552 and 60: run ./build.sh to regenerate it"),
+         RuntimeError, "the compiled solver has 760 parameters and 120 decision variables, but sizes "
+                       "N20_dt250ms_O16_D4_P10_B8 need 760 and 60: run ./build.sh to regenerate it"),
     Case("solver", "_solver.Solver.solve: params one short", lambda: ext_solver().solve(P0[:-1], Z0),
-         ValueError, "params must have length 552, got 551"),
+         ValueError, "params must have length 760, got 759"),
     Case("solver", "_solver.Solver.solve: params[5] = nan", lambda: ext_solver().solve(p_with(5, NAN), Z0),
          ValueError, "params[5] is NaN, not a finite number"),
     Case("solver", "_solver.Solver.solve: params strided (not contiguous)",
