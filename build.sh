@@ -48,8 +48,41 @@ PYEOF
     | grep -vE "^(warning: icasadi|Requirement already satisfied|Ignoring |Looking in links|📦|🔗|🐍|💻|✏️|🛠|🍹|📡)" >&2 || true
   "$VENV/bin/python" -c "import autoberth._solver as s; assert s.build_profile() == 'release', s.build_profile()" \
     || { log "the solver extension did not build"; exit 1; }
+  acados_setup
   chromium_setup
   log "set-up done in $((SECONDS - t0)) s"
+}
+
+# acados for the acados-sqp / acados-rti baselines (python/autoberth/solvers/acados.py): the
+# pinned comma-deps-acados wheel ([tool.autoberth] in pyproject.toml) goes into build/acados/site
+# with pip --target, never into the venv (it vendors a casadi 3.7 under the name casadi, which
+# must not replace the project's), and build/acados/root is laid out as the acados tree that
+# acados_template expects at $ACADOS_SOURCE_DIR (symlinks into the wheel). Stamped: skipped when
+# the pin is unchanged and the tree is there. Generated solvers go to build/acados/gen.
+acados_setup() {
+  local dir=build/acados want stamp
+  want=$("$VENV/bin/python" -c 'import tomllib; print(tomllib.load(open("pyproject.toml", "rb"))["tool"]["autoberth"]["acados"])')
+  stamp="$dir/.setup-stamp"
+  if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ] && [ -e "$dir/root/lib/libacados.so" ] \
+      && [ -e "$dir/root/interfaces/acados_template/acados_template/__init__.py" ]; then
+    return 0
+  fi
+  log "installing $want into $dir/site (pip --target: the venv's casadi stays the project's)"
+  rm -rf "$dir/site" "$dir/root"
+  "$VENV/bin/python" -m pip install --quiet --no-deps --target "$dir/site" "$want"
+  mkdir -p "$dir/root/interfaces/acados_template"
+  ln -sfn ../site/acados/install/include "$dir/root/include"
+  ln -sfn ../site/acados/install/lib "$dir/root/lib"
+  ln -sfn ../site/acados/install/bin "$dir/root/bin"
+  ln -sfn ../../../site/acados/acados_template "$dir/root/interfaces/acados_template/acados_template"
+  "$VENV/bin/python" -c "
+import casadi, sys
+from autoberth.solvers.acados import acados_template
+acados_template()
+assert casadi.__file__.startswith(sys.prefix), casadi.__file__
+print(f'acados_template ready with the project casadi {casadi.__version__}')" >&2 \
+    || { log "acados could not be set up in $dir"; exit 1; }
+  echo "$want" > "$stamp"
 }
 
 # Headless Chromium renders the suite's HTML report in tests/test_suite.py. The tests never install

@@ -1,4 +1,5 @@
-"""Solver backends behind one interface: PANOC (generated, Rust) and the CasADi baselines.
+"""Solver backends behind one interface: PANOC (generated, Rust), the CasADi baselines and
+acados (SQP and RTI, ``solvers.acados``).
 
 ``REGISTRY`` is the one list of solvers (name -> factory): the command line, the benchmark and
 the public API all read it. Each name is defined by its class (``PanocSolver.NAMES``, the
@@ -9,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from .acados import ACADOS_BASELINES
 from .base import SolveOutcome, Solver, Status
 from .casadi_nlp import BASELINES
 from .casadi_nlp import description as _baseline_description
@@ -40,10 +42,17 @@ def _baseline(name: str) -> Callable[..., Solver]:
     return lambda sizes, realtime: make(name, sizes)
 
 
+def _acados(name: str) -> Callable[..., Solver]:
+    from .acados import make
+
+    return lambda sizes, realtime: make(name, sizes)
+
+
 REGISTRY: dict[str, SolverInfo] = {
     **{name: SolverInfo(name, PanocSolver.DESCRIPTIONS[backend], _panoc(backend))
        for backend, name in PanocSolver.NAMES.items()},
     **{name: SolverInfo(name, _baseline_description(name), _baseline(name)) for name in BASELINES},
+    **{name: SolverInfo(name, cls.description, _acados(name)) for name, cls in ACADOS_BASELINES.items()},
 }
 SOLVER_NAMES: tuple[str, ...] = tuple(REGISTRY)
 

@@ -599,8 +599,8 @@ class SlotSized:
         self.name = cls.name
         self.form = Formulation(Sizes() if sizes is None else sizes)
         self.sizes, self.layout = self.form.sizes, self.form.layout
-        self._solvers: dict[Sizes, _CasadiBaseline] = {}
-        self._last: _CasadiBaseline | None = None
+        self._solvers: dict[Sizes, Any] = {}  # a _CasadiBaseline, or another class (acados)
+        self._last: Any = None
         self.build_s: dict[str, float] = {}  # construction time per size tag
         self.jit_s: dict[str, dict] = {}  # per size tag, for a compiled baseline: its jit_info
 
@@ -622,7 +622,7 @@ class SlotSized:
             blocks[name] = block
         return small, lay.pack(**blocks)
 
-    def for_size(self, sizes: Sizes) -> _CasadiBaseline:
+    def for_size(self, sizes: Sizes) -> Any:
         """The baseline built for ``sizes`` (built on first use, then cached)."""
         solver = self._solvers.get(sizes)
         if solver is None:
@@ -631,6 +631,8 @@ class SlotSized:
             self.build_s[sizes.tag()] = time.perf_counter() - t0
             if getattr(solver, "jit_info", None):
                 self.jit_s[sizes.tag()] = dict(solver.jit_info)
+            if getattr(solver, "build_info", None):  # acados: generated code, built or cached
+                self.jit_s[sizes.tag()] = dict(solver.build_info)
         return solver
 
     def solve(self, p: np.ndarray, nu_warm: np.ndarray) -> SolveOutcome:
@@ -640,6 +642,8 @@ class SlotSized:
         last = self._last
         if isinstance(last, _WarmIpopt) and isinstance(solver, _WarmIpopt) and last is not solver:
             solver._lam_x, solver._lam_g, solver._last_nu = last._lam_x, last._lam_g, last._last_nu
+        elif last is not None and last is not solver and hasattr(solver, "adopt_duals"):
+            solver.adopt_duals(last)  # a non-CasADi baseline (acados) carries its own
         self._last = solver
         # off rows contribute exactly zero, so the sized NLP's cost is the full layout's
         return solver.solve(small, nu_warm)
