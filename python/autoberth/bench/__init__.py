@@ -16,9 +16,18 @@ Rows:
   JIT cache folder, ``casadi_nlp.jit_dir()``;
   ``bench.json`` records per size whether it was compiled or loaded from the cache, and the
   seconds), not in the default list: the first run compiles ~30 s per size and solver;
+- ``panoc-casadi``: PANOC on the C code opengen generated from the CasADi formulation (the
+  same iterations as ``panoc``; the evaluator is what differs);
+- ``acados-sqp``, ``acados-rti``: acados' SQP with HPIPM, to convergence and one real-time
+  iteration per step (``solvers.acados``), sized like the CasADi baselines; the generated
+  solvers are built in build/acados/gen, once per size (~20 s each at the sizes the shipped
+  scenarios meet), then loaded;
 - ``panoc-rt4.5``, ``panoc-rt10``: PANOC with the real-time wall-clock cap (4.5 ms, 10 ms) on
   the same problems: how often the cap binds and what it costs. Timing-dependent by nature, so
   measured apart from the reproducible rows.
+
+Every size a sized row meets is built (its NLP, JIT library or acados solver) before that
+row's timed pass (``prebuild``), so no timed call constructs or compiles anything.
 
 Then, unless disabled, the loop is run again driven by each best-configured baseline, to
 compare closed-loop outcomes.
@@ -44,7 +53,7 @@ ABS_SLACK = 1e-3  # cost units: "within 1 %" also passes within this absolute sl
 TIGHT_SLACK = 1e-6  # the same with a slack far below any gap that matters
 REALTIME_CAPS_MS = (4.5, 10.0)  # the real-time rows: PANOC with these wall-clock caps
 DEFAULT_SOLVERS = ("panoc", "ipopt-ms", "fatrop", "ipopt-ss", "ipopt-ms-full", "fatrop-full",
-                   "ipopt-ss-full")
+                   "ipopt-ss-full", "panoc-casadi", "acados-sqp", "acados-rti")
 
 
 def realtime_name(cap_ms: float) -> str:
@@ -127,6 +136,19 @@ def _stats(x) -> dict:
             "p99": float(np.percentile(x, 99)), "max": float(np.max(x))}
 
 
+def prebuild(solver, params) -> int:
+    """Build, before the timed pass, every problem size a sized baseline will meet on these
+    parameter vectors (its NLP, its JIT library, its generated acados solver): the timed calls
+    then never construct or compile. Returns the number of sizes built."""
+    compact, for_size = getattr(solver, "compact", None), getattr(solver, "for_size", None)
+    if compact is None or for_size is None:
+        return 0  # PANOC and the full-layout baselines are built in their constructor
+    sizes = {compact(p)[0] for p in params}
+    for size in sorted(sizes, key=lambda s: s.tag()):
+        for_size(size)
+    return len(sizes)
+
+
 def paired_run(scenario, solvers: dict, form: Formulation, progress=None) -> tuple[list[dict], dict]:
     """Drive the loop with PANOC, keeping every step's problem (parameters and warm start); then
     solve the kept problems with every other solver, one solver per pass. Returns records.
@@ -152,6 +174,7 @@ def paired_run(scenario, solvers: dict, form: Formulation, progress=None) -> tup
     for name, solver in timed.items():
         if name == DRIVER:
             continue
+        prebuild(solver.inner, [p for p, _ in problems])  # no build or compile in a timed call
         for (p, warm), out in zip(problems, outcomes):
             out[name] = (solver.solve(p, warm), solver.last_call_ms)
             if progress:
@@ -178,6 +201,8 @@ def paired_run(scenario, solvers: dict, form: Formulation, progress=None) -> tup
 def summarize(records: list[dict], names: list[str]) -> dict:
     """Per-solver summary with pairwise ratios to PANOC (median of per-step ratios)."""
     summary = {}
+    d_times = [r["solvers"][DRIVER]["wall_ms"] for r in records if DRIVER in r["solvers"]]
+    d_median = float(np.median(d_times)) if d_times else None
     for name in names:
         times, internal, ratios, iters = [], [], [], []
         within, within_abs, within_tight, within_big = [], [], [], []
@@ -221,6 +246,13 @@ def summarize(records: list[dict], names: list[str]) -> dict:
             "p99_iterations": it["p99"], "max_iterations": it["max"],
             "max_bound_violation": float(max(viol)) if viol else None,
             "median_ratio_to_panoc": float(np.median(ratios)) if ratios else None,
+            # the same lead read three more ways: the ratio of the two medians, and the tail
+            # of the per-step ratios (p95, p99: the steps where this solver is the slowest
+            # against PANOC)
+            "ratio_of_medians_to_panoc": (st["median"] / d_median) if st["median"] is not None
+            and d_median else None,
+            "p95_ratio_to_panoc": float(np.percentile(ratios, 95)) if ratios else None,
+            "p99_ratio_to_panoc": float(np.percentile(ratios, 99)) if ratios else None,
             # the 1 % test on steps whose baseline cost is >= 1e-3 (below that, both solvers sit
             # at their own tolerances: transit steps cost ~1e-8): the figure that means something
             "cost_within_1pct_where_cost_ge_1e-3": mean(within_big),
@@ -243,7 +275,8 @@ def cost_gaps(records: list[dict], name: str, min_cost: float = 0.0) -> np.ndarr
     return np.asarray(out)
 
 
-def _markdown(prov: dict, summary: dict, closed: dict, names: list[str], records) -> str:
+def _markdown(prov: dict, summary: dict, closed: dict, names: list[str], records,
+              per_scenario: dict | None = None) -> str:
     def f(x, fmt="{:.3f}"):
         return "—" if x is None else fmt.format(x)
 
@@ -257,16 +290,23 @@ def _markdown(prov: dict, summary: dict, closed: dict, names: list[str], records
              "one CasADi cost function evaluated at each solver's plan. Times are the whole call from "
              "Python; the solver's own clock is beside it. `*-full`: the full layout, every slot "
              "evaluated; the other baselines are sized to the slots switched on.", "",
+             "PANOC's lead is given four ways: the median of the per-step time ratios (solver / "
+             "PANOC, same step), the ratio of the two medians, and the p95 and p99 of the per-step "
+             "ratios. Every problem size a sized baseline meets is built (and compiled) before "
+             "its timed pass.", "",
              "| solver | steps | median ms | p95 ms | p99 ms | max ms | internal median ms | "
-             "PANOC's lead (median of per-step ratios) | cost within 1 % where cost ≥ 1e-3 | "
+             "PANOC's lead (median of per-step ratios) | ratio of medians | per-step ratio p95 | "
+             "per-step ratio p99 | cost within 1 % where cost ≥ 1e-3 | "
              "within 1 % or 1e-6, all steps | failures | capped | max bound violation |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for n in names:
         s = summary[n]
         lead = "—" if n == DRIVER else f(s["median_ratio_to_panoc"], "{:.1f}×")
+        tail = " | ".join("—" if n == DRIVER else f(s[k], "{:.1f}×") for k in (
+            "ratio_of_medians_to_panoc", "p95_ratio_to_panoc", "p99_ratio_to_panoc"))
         lines.append(
             f"| {n} | {s['steps']} | {f(s['median_ms'])} | {f(s['p95_ms'])} | {f(s['p99_ms'])} | "
-            f"{f(s['max_ms'])} | {f(s['internal_median_ms'])} | {lead} | "
+            f"{f(s['max_ms'])} | {f(s['internal_median_ms'])} | {lead} | {tail} | "
             f"{'—' if n == DRIVER else f(s['cost_within_1pct_where_cost_ge_1e-3'], '{:.2%}')} "
             f"({s['steps_cost_ge_1e-3']}) | {'—' if n == DRIVER else f(s['cost_within_1pct_or_1e-6'], '{:.2%}')} | "
             f"{s['failures']} | {s['capped']} | {f(s['max_bound_violation'], '{:.1e}')} |")
@@ -313,6 +353,14 @@ def _markdown(prov: dict, summary: dict, closed: dict, names: list[str], records
         if g.size:
             lines.append(f"| {n} | {np.percentile(g, 5):.2e} | {np.median(g):.2e} | "
                          f"{np.percentile(g, 95):.2e} | {np.percentile(g, 99):.2e} | {np.max(g):.2e} |")
+    if per_scenario and len(per_scenario) > 1:
+        lines += ["", "## Median ms per scenario (PANOC's lead, median of per-step ratios)", "",
+                  "| scenario | steps | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
+        for sc, summ in per_scenario.items():
+            cells = [f(summ[n]["median_ms"]) + ("" if n == DRIVER or summ[n]["median_ratio_to_panoc"] is None
+                                                else f" ({summ[n]['median_ratio_to_panoc']:.1f}×)")
+                     for n in names]
+            lines.append(f"| {sc} | {summ[DRIVER]['steps']} | " + " | ".join(cells) + " |")
     if closed:
         lines += ["", "## Closed loops driven by each solver", "",
                   "| scenario | solver | docked | time s | pos err m | heading err deg | min clearance m | "
@@ -430,11 +478,13 @@ def run_bench(scenarios, solver_names, horizons=(40,), out: Path = Path("bench-o
                                  for n, times in builds.items()}
     if jits:  # per size: the library file, compiled or cached, generate / compile / load seconds
         prov["baseline_jit"] = jits
-    doc = {"provenance": prov, "summary": summary,
+    per_scenario = {sc.name: summarize([r for r in records if r["scenario"] == sc.name], names)
+                    for sc in scenarios}
+    doc = {"provenance": prov, "summary": summary, "per_scenario": per_scenario,
            "closed_loop": [{"scenario": s, "solver": n, **m} for (s, n), m in closed.items()],
            "steps": records}
     (out / "bench.json").write_text(json.dumps(doc, indent=1, allow_nan=False))
-    md = _markdown(prov, summary, closed, names, records)
+    md = _markdown(prov, summary, closed, names, records, per_scenario)
     (out / "bench.md").write_text(md)
     _plots(records, names, out)
     print(md)

@@ -173,6 +173,82 @@ class AcadosSettings:
                 "ext_fun_compile_flags": COMPILE_FLAGS}
 
 
+#: the per-stage copies of one solve in one foreign call (``_Direct``): acados 0.2 has no
+#: "set every stage" call, and ~400 ctypes calls a solve cost ~1 ms of Python
+_IO_SOURCE = r"""
+typedef int (*update_params_t)(void *capsule, int stage, double *p, int np);
+void ocp_nlp_out_set(void *config, void *dims, void *out, int stage, const char *field, void *value);
+void ocp_nlp_out_get(void *config, void *dims, void *out, int stage, const char *field, void *value);
+int ocp_nlp_constraints_model_set(void *config, void *dims, void *in, int stage, const char *field,
+                                  void *value);
+
+void autoberth_load(void *config, void *dims, void *in, void *out, void *capsule, void *update,
+                    int n, int np, double *params, double *x, double *u, int set_bounds,
+                    double *lo, double *hi, int set_duals, double *pi, double *lam,
+                    const long *lam_off)
+{
+    ocp_nlp_constraints_model_set(config, dims, in, 0, "lbx", x);
+    ocp_nlp_constraints_model_set(config, dims, in, 0, "ubx", x);
+    for (int k = 0; k <= n; k++) {
+        ((update_params_t)update)(capsule, k, params + (long)k * np, np);
+        ocp_nlp_out_set(config, dims, out, k, "x", x + 6 * k);
+        if (k < n) {
+            ocp_nlp_out_set(config, dims, out, k, "u", u + 3 * k);
+            if (set_bounds) {
+                ocp_nlp_constraints_model_set(config, dims, in, k, "lbu", lo);
+                ocp_nlp_constraints_model_set(config, dims, in, k, "ubu", hi);
+            }
+            if (set_duals) ocp_nlp_out_set(config, dims, out, k, "pi", pi + 6 * k);
+        }
+        if (set_duals && lam_off[k + 1] > lam_off[k])
+            ocp_nlp_out_set(config, dims, out, k, "lam", lam + lam_off[k]);
+    }
+}
+
+void autoberth_read(void *config, void *dims, void *out, int n, double *u, double *pi,
+                    double *lam, const long *lam_off)
+{
+    for (int k = 0; k <= n; k++) {
+        if (k < n) {
+            ocp_nlp_out_get(config, dims, out, k, "u", u + 3 * k);
+            ocp_nlp_out_get(config, dims, out, k, "pi", pi + 6 * k);
+        }
+        if (lam_off[k + 1] > lam_off[k])
+            ocp_nlp_out_get(config, dims, out, k, "lam", lam + lam_off[k]);
+    }
+}
+"""
+_IO: Any = None
+
+
+def _io_library():
+    """The helper of ``_IO_SOURCE``, compiled once (build/acados/io-<hash>.so) and loaded."""
+    global _IO
+    if _IO is None:
+        import subprocess
+
+        base = acados_dir()
+        key = hashlib.sha256(_IO_SOURCE.encode()).hexdigest()[:16]
+        lib = base / f"io-{key}.so"
+        if not lib.exists():
+            src = base / f"io-{key}.c"
+            src.write_text(_IO_SOURCE)
+            part = base / f"io-{key}.{os.getpid()}.part"
+            run = subprocess.run(["gcc", "-O2", "-fPIC", "-shared", str(src), "-o", str(part),
+                                  f"-L{base / 'root' / 'lib'}", "-lacados"], capture_output=True, text=True)
+            if run.returncode != 0:
+                raise AcadosUnavailable(f"compiling {src} failed: {run.stderr.strip().splitlines()[-1:]}")
+            os.replace(part, lib)
+        io_lib = ctypes.CDLL(str(lib))
+        vp, ci = ctypes.c_void_p, ctypes.c_int
+        io_lib.autoberth_load.argtypes = [vp] * 6 + [ci, ci, vp, vp, vp, ci, vp, vp, ci, vp, vp, vp]
+        io_lib.autoberth_load.restype = None
+        io_lib.autoberth_read.argtypes = [vp, vp, vp, ci, vp, vp, vp, vp]
+        io_lib.autoberth_read.restype = None
+        _IO = io_lib
+    return _IO
+
+
 #: what ``_build`` sets beyond the model and the options (part of the build key): change it
 #: with anything there
 _RECIPE = {"tf": "N", "cost": "EXTERNAL 0/stage/e", "constraints": "x0, idxbu 0..2"}
@@ -197,6 +273,7 @@ class AcadosOcpBaseline:
         self.last_stats: dict = {}
         self.build_info: dict = {}
         self._solver = self._build()
+        self._direct = _Direct(self._solver, self.sizes.horizon, self.layout.size + 1)
         self.reset()
 
     # -- the OCP ------------------------------------------------------------------------------
@@ -231,7 +308,8 @@ class AcadosOcpBaseline:
         json_file = out / "acados_ocp.json"
         library = out / f"libacados_ocp_solver_{name}.so"
         done = out / "built"
-        info = {"dir": str(out), "cached": done.exists(), "build_s": 0.0}
+        info: dict[str, Any] = {"file": str(out), "cached": done.exists(), "generate_s": 0.0,
+                                "compile_s": 0.0, "load_s": 0.0}
         t0 = time.perf_counter()
         out.mkdir(parents=True, exist_ok=True)
         log = io.StringIO()
@@ -265,16 +343,27 @@ class AcadosOcpBaseline:
             ocp.code_export_directory = str(out)
             cwd = os.getcwd()
             make_flags = os.environ.get("MAKEFLAGS")
+            stage = "generating"
             try:  # acados_template writes some files (c_generated_code remnants) into the cwd
                 os.chdir(out)
                 os.environ["MAKEFLAGS"] = f"-j{os.cpu_count() or 1}"  # its make: one gcc per core
                 with contextlib.redirect_stdout(log):
-                    solver = at.AcadosOcpSolver(ocp, json_file=str(json_file), generate=build,
-                                                build=build, verbose=False)
+                    if build:
+                        at.AcadosOcpSolver.generate(ocp, json_file=str(json_file))
+                        info["generate_s"] = time.perf_counter() - t0
+                        stage = "compiling"
+                        at.AcadosOcpSolver.build(str(out), verbose=False)
+                        info["compile_s"] = time.perf_counter() - t0 - info["generate_s"]
+                    stage = "loading"
+                    t1 = time.perf_counter()
+                    solver = at.AcadosOcpSolver(ocp, json_file=str(json_file), generate=False,
+                                                build=False, verbose=False)
+                    info["load_s"] = time.perf_counter() - t1
             except Exception as exc:  # noqa: BLE001 - one line saying what failed
                 tail = " | ".join(log.getvalue().strip().splitlines()[-3:])
-                raise AcadosUnavailable(f"building the acados solver in {out} failed: "
-                                        f"{type(exc).__name__}: {str(exc).strip().splitlines()[0] if str(exc).strip() else ''}"
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+                raise AcadosUnavailable(f"{stage} the acados solver in {out} failed: "
+                                        f"{type(exc).__name__}: {first}"
                                         f"{' (' + tail + ')' if tail else ''}") from None
             finally:
                 os.chdir(cwd)
@@ -284,8 +373,9 @@ class AcadosOcpBaseline:
                     os.environ["MAKEFLAGS"] = make_flags
             if build:
                 if not library.exists():
-                    raise AcadosUnavailable(f"building the acados solver in {out} failed: no {library.name}")
+                    raise AcadosUnavailable(f"compiling the acados solver in {out} failed: no {library.name}")
                 done.write_text(json.dumps(asdict(self.settings)))
+        info["cached"] = not build  # another process may have built it while this one waited
         info["build_s"] = time.perf_counter() - t0
         self.build_info = info
         return solver
@@ -324,53 +414,41 @@ class AcadosOcpBaseline:
                 or self._lam is None:
             return None
         prev = self._last_nu
-        pi, lam = self._pi.copy(), list(self._lam)
+        pi, lam = self._pi.copy(), self._lam.copy()
         shifted = np.max(np.abs(nu_warm[:-1] - prev[1:])) < np.max(np.abs(nu_warm - prev))
         if shifted and self.settings.shift_duals:
             # stage k takes stage k + 1's multipliers; stage 0 (its state bounds too) and the
-            # last two stages (the terminal stage has no bounds) keep their own
-            n = self.sizes.horizon
+            # last stage with bounds keep their own (the terminal stage has none)
             pi[:-1] = self._pi[1:]
-            lam[1:n - 1] = self._lam[2:n]
+            lam[self._direct.lam_shift_to] = self._lam[self._direct.lam_shift_from]
         return pi, lam
 
     def solve(self, p: np.ndarray, nu_warm: np.ndarray) -> SolveOutcome:
         p, nu_warm = self._check(p, nu_warm)
-        lay, n, s = self.layout, self.sizes.horizon, self._solver
+        lay, d = self.layout, self._direct
         lo, hi = p[lay["nu_min"]], p[lay["nu_max"]]
         nu0 = np.clip(nu_warm, lo, hi)
-        eta = self.form.rollout(nu0, p)
-        xs = np.hstack([eta, np.vstack([p[lay["nu_prev"]], nu0])])
+        d.x[:, :NX] = self.form.rollout(nu0, p)
+        d.x[0, NX:] = p[lay["nu_prev"]]
+        d.x[1:, NX:] = nu0
+        d.u[:] = nu0
+        d.params[:, :-1] = p
         duals = self._duals(nu0)
-        x0 = xs[0]
-        s.set(0, "lbx", x0)
-        s.set(0, "ubx", x0)
-        stage_p = np.concatenate([p, [0.0]])
-        for k in range(n + 1):
-            stage_p[-1] = k
-            s.set(k, "p", stage_p)
-            s.set(k, "x", xs[k])
-            if k < n:
-                s.set(k, "u", nu0[k])
-                s.set(k, "lbu", lo)
-                s.set(k, "ubu", hi)
         if duals is not None:
-            pi, lam = duals
-            for k in range(n):
-                s.set(k, "pi", pi[k])
-            for k in range(n + 1):
-                s.set(k, "lam", lam[k])
+            d.pi[:], d.lam[:] = duals
+        d.load(lo, hi, duals is not None)
         w0, c0 = time.perf_counter(), time.process_time()
         try:
-            code = int(s.solve())
+            code = d.solve()
         except Exception as exc:  # noqa: BLE001 - never throw on a failed solve
             self.reset()
             return self._outcome(nu0, p, Status.ERROR, 0, 0.0, 0.0, detail=f"acados: {exc}")
         wall = (time.perf_counter() - w0) * 1000.0
         cpu = (time.process_time() - c0) * 1000.0
-        iters = int(s.get_stats("sqp_iter"))
+        iters = d.sqp_iter()
         self.last_stats = {"status": code, "sqp_iter": iters}
-        nu = np.array([s.get(k, "u") for k in range(n)])
+        d.read()
+        nu = d.u.copy()
         if not np.all(np.isfinite(nu)):
             self.reset()
             return self._outcome(nu0, p, Status.NOT_FINITE, iters, wall, cpu, detail="acados: NaN")
@@ -384,10 +462,8 @@ class AcadosOcpBaseline:
             self.reset()
             return self._outcome(nu0, p, status, iters, wall, cpu,
                                  detail=f"acados status {code}: {_DETAIL.get(code, 'unknown')}")
-        self._pi = np.array([s.get(k, "pi") for k in range(n)])
-        self._lam = [s.get(k, "lam") for k in range(n + 1)]
-        self._last_nu = nu
-        return self._outcome(nu, p, status, iters, wall, cpu, objective=float(s.get_cost()))
+        self._pi, self._lam, self._last_nu = d.pi.copy(), d.lam.copy(), nu
+        return self._outcome(nu, p, status, iters, wall, cpu, objective=d.cost())
 
     def _outcome(self, nu, p, status, iterations, solve_ms, cpu_ms, detail="",
                  objective: float | None = None) -> SolveOutcome:
@@ -404,6 +480,92 @@ class AcadosOcpBaseline:
                 cost = float("nan")
         return SolveOutcome(nu=nu, cost=cost, status=status, iterations=int(iterations),
                             solve_ms=float(solve_ms), cpu_ms=float(cpu_ms), detail=detail)
+
+
+class _Direct:
+    """The generated solver's C interface through ctypes, bound once, on persistent buffers.
+
+    ``AcadosOcpSolver.set`` / ``get`` re-declare the ctypes signatures, query the dimension and
+    convert the array on every call: ~30 us each, and a solve needs ~400 of them (parameters,
+    primal and dual warm start per stage, the plan and the multipliers back), ~10 ms a step
+    against the solver's ~1-5 ms. Here the per-stage copies are one foreign call each way
+    (``_IO_SOURCE``, a loop over the stages in C) on persistent buffers, as an application
+    that embeds acados would write it.
+    """
+
+    def __init__(self, solver, horizon: int, n_params: int):
+        vp, ci, cc = ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p
+        lib, name = solver.shared_lib, solver.model_name
+        self._keep = solver
+        self.handles = [vp(getattr(solver, a)) for a in ("nlp_config", "nlp_dims", "nlp_in",
+                                                          "nlp_out", "nlp_solver")]
+        self.capsule = vp(solver.capsule)
+        self.n = horizon
+
+        def bind(fn, argtypes, restype=None):
+            fn.argtypes, fn.restype = argtypes, restype
+            return fn
+
+        self._solve = bind(getattr(lib, f"{name}_acados_solve"), [vp], ci)
+        self._get = bind(lib.ocp_nlp_get, [vp, vp, cc, vp])
+        self._eval_cost = bind(lib.ocp_nlp_eval_cost, [vp, vp, vp])
+        dims = bind(lib.ocp_nlp_dims_get_from_attr, [vp, vp, vp, ci, cc], ci)
+        config, ndims, _, out, _ = self.handles
+        lam_sizes = [dims(config, ndims, out, k, b"lam") for k in range(horizon + 1)]
+        self.lam_offsets = np.concatenate([[0], np.cumsum(lam_sizes)]).astype(int)
+        # the bounds multipliers of stages 1..N-2 take the next stage's (same size: u's bounds)
+        same = [k for k in range(1, horizon - 1) if lam_sizes[k] == lam_sizes[k + 1]]
+        self.lam_shift_to = np.concatenate([np.arange(self.lam_offsets[k], self.lam_offsets[k + 1])
+                                            for k in same]).astype(int) if same else np.array([], int)
+        self.lam_shift_from = self.lam_shift_to + (self.lam_offsets[2] - self.lam_offsets[1] if same else 0)
+        self.x = np.zeros((horizon + 1, NXB))
+        self.u = np.zeros((horizon, NU))
+        self.pi = np.zeros((horizon, NXB))
+        self.lam = np.zeros(int(self.lam_offsets[-1]))
+        self.params = np.zeros((horizon + 1, n_params))
+        self.params[:, -1] = np.arange(horizon + 1)  # the stage index k
+        self.n_params = n_params
+        self._bounds: tuple[bytes, bytes] | None = None
+        self._lo, self._hi = np.zeros(NU), np.zeros(NU)
+        self._one_i, self._one_d = ctypes.c_int(0), ctypes.c_double(0.0)
+        self._io = _io_library()
+        self._update = ctypes.cast(getattr(lib, f"{name}_acados_update_params"), vp).value
+        self._lam_off = np.ascontiguousarray(self.lam_offsets, dtype=np.int64)
+
+    def load(self, lo: np.ndarray, hi: np.ndarray, duals: bool) -> None:
+        """Hand the buffers (parameters, primal, duals when ``duals``) and bounds to acados."""
+        config, dims, nlp_in, out, _ = self.handles
+        key = (lo.tobytes(), hi.tobytes())
+        set_bounds = key != self._bounds
+        if set_bounds:
+            self._lo[:], self._hi[:] = lo, hi
+            self._bounds = key
+        self._io.autoberth_load(config, dims, nlp_in, out, self.capsule, self._update, self.n,
+                                self.n_params, self.params.ctypes.data, self.x.ctypes.data,
+                                self.u.ctypes.data, int(set_bounds), self._lo.ctypes.data,
+                                self._hi.ctypes.data, int(duals), self.pi.ctypes.data,
+                                self.lam.ctypes.data, self._lam_off.ctypes.data)
+
+    def solve(self) -> int:
+        return int(self._solve(self.capsule))
+
+    def read(self) -> None:
+        """The plan and the multipliers into the buffers."""
+        config, dims, _, out, _ = self.handles
+        self._io.autoberth_read(config, dims, out, self.n, self.u.ctypes.data, self.pi.ctypes.data,
+                                self.lam.ctypes.data, self._lam_off.ctypes.data)
+
+    def sqp_iter(self) -> int:
+        config, _, _, _, solver = self.handles
+        self._get(config, solver, b"sqp_iter", ctypes.addressof(self._one_i))
+        return int(self._one_i.value)
+
+    def cost(self) -> float:
+        """acados' objective at its current iterate."""
+        config, _, nlp_in, out, solver = self.handles
+        self._eval_cost(solver, nlp_in, out)
+        self._get(config, solver, b"cost_value", ctypes.addressof(self._one_d))
+        return float(self._one_d.value)
 
 
 class AcadosSqp(AcadosOcpBaseline):
