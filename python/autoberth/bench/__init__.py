@@ -204,7 +204,7 @@ def summarize(records: list[dict], names: list[str]) -> dict:
     d_times = [r["solvers"][DRIVER]["wall_ms"] for r in records if DRIVER in r["solvers"]]
     d_median = float(np.median(d_times)) if d_times else None
     for name in names:
-        times, internal, ratios, iters = [], [], [], []
+        times, internal, ratios, iters, cpu = [], [], [], [], []
         within, within_abs, within_tight, within_big = [], [], [], []
         failures, capped, at_cap, viol = 0, 0, 0, []
         for rec in records:
@@ -213,6 +213,7 @@ def summarize(records: list[dict], names: list[str]) -> dict:
                 continue
             times.append(s["wall_ms"])
             internal.append(s.get("internal_ms", s["wall_ms"]))
+            cpu.append(s.get("cpu_ms"))
             iters.append(s["iterations"])
             viol.append(s["bound_violation"])
             status = Status(s["status"])
@@ -230,7 +231,7 @@ def summarize(records: list[dict], names: list[str]) -> dict:
                 within_tight.append(gap <= tol + TIGHT_SLACK)
                 if abs(s["cost"]) >= ABS_SLACK:
                     within_big.append(gap <= tol)
-        st, it, ist = _stats(times), _stats(iters), _stats(internal)
+        st, it, ist, cst = _stats(times), _stats(iters), _stats(internal), _stats(cpu)
 
         def mean(x):
             return float(np.mean(x)) if x else None
@@ -239,6 +240,9 @@ def summarize(records: list[dict], names: list[str]) -> dict:
             "steps": len(times),
             "median_ms": st["median"], "p95_ms": st["p95"], "p99_ms": st["p99"], "max_ms": st["max"],
             "internal_median_ms": ist["median"], "internal_p95_ms": ist["p95"],
+            # process CPU time of the solver's own call: on a shared machine the wall-clock
+            # tails include time the process waited for a core; CPU time does not
+            "cpu_median_ms": cst["median"], "cpu_p95_ms": cst["p95"],
             "failures": failures,
             "capped": capped,  # stopped by a cap (iterations or the clock)
             "iteration_capped": at_cap,
@@ -295,10 +299,11 @@ def _markdown(prov: dict, summary: dict, closed: dict, names: list[str], records
              "ratios. Every problem size a sized baseline meets is built (and compiled) before "
              "its timed pass.", "",
              "| solver | steps | median ms | p95 ms | p99 ms | max ms | internal median ms | "
+             "CPU median / p95 ms | "
              "PANOC's lead (median of per-step ratios) | ratio of medians | per-step ratio p95 | "
              "per-step ratio p99 | cost within 1 % where cost ≥ 1e-3 | "
              "within 1 % or 1e-6, all steps | failures | capped | max bound violation |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for n in names:
         s = summary[n]
         lead = "—" if n == DRIVER else f(s["median_ratio_to_panoc"], "{:.1f}×")
@@ -306,7 +311,8 @@ def _markdown(prov: dict, summary: dict, closed: dict, names: list[str], records
             "ratio_of_medians_to_panoc", "p95_ratio_to_panoc", "p99_ratio_to_panoc"))
         lines.append(
             f"| {n} | {s['steps']} | {f(s['median_ms'])} | {f(s['p95_ms'])} | {f(s['p99_ms'])} | "
-            f"{f(s['max_ms'])} | {f(s['internal_median_ms'])} | {lead} | {tail} | "
+            f"{f(s['max_ms'])} | {f(s['internal_median_ms'])} | {f(s['cpu_median_ms'])} / "
+            f"{f(s['cpu_p95_ms'])} | {lead} | {tail} | "
             f"{'—' if n == DRIVER else f(s['cost_within_1pct_where_cost_ge_1e-3'], '{:.2%}')} "
             f"({s['steps_cost_ge_1e-3']}) | {'—' if n == DRIVER else f(s['cost_within_1pct_or_1e-6'], '{:.2%}')} | "
             f"{s['failures']} | {s['capped']} | {f(s['max_bound_violation'], '{:.1e}')} |")
