@@ -51,11 +51,21 @@ def _out_dir(text: str) -> Path:
     return out
 
 
+ACADOS_SOLVERS = ("acados-sqp", "acados-rti")
+
+
 def _check_solver(name: str, flag: str) -> None:
     from .solvers import SOLVER_NAMES
 
     if name not in SOLVER_NAMES:
         raise CliError(f"{flag}: unknown solver {name!r}; choose one of {', '.join(SOLVER_NAMES)}")
+    if name in ACADOS_SOLVERS:  # a chosen acados solver must be set up: one line if it is not
+        from .solvers.acados import AcadosUnavailable, acados_template
+
+        try:
+            acados_template()
+        except AcadosUnavailable as exc:
+            raise CliError(f"{flag} {name}: {exc}") from None
 
 
 def _can_kwargs(args) -> dict:
