@@ -155,14 +155,18 @@ def run(files: list[str], out: Path, log=print) -> dict:
         w.writeheader()
         w.writerows(rows)
     plot(rows, out / "work-precision.png")
+    plot(rows, out / "work-precision-cpu.png", clock="cpu_")
     return doc
 
 
-def plot(rows: list[dict], path: Path) -> None:
+def plot(rows: list[dict], path: Path, clock: str = "") -> None:
+    """Median time against the p50 gap, p95 time against the p99 gap; ``clock`` "" for the
+    wall clock, "cpu_" for the process CPU time (on a shared machine the wall-clock tails
+    include the time the process waited for a core)."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(11, 4.8), layout="constrained")
-    for i, (q, t) in enumerate((("gap_p50", "median_ms"), ("gap_p99", "p95_ms"))):
+    for i, (q, t) in enumerate((("gap_p50", f"{clock}median_ms"), ("gap_p99", f"{clock}p95_ms"))):
         ax = fig.add_subplot(1, 2, i + 1)
         for fam in dict.fromkeys(r["family"] for r in rows):
             pts = [r for r in rows if r["family"] == fam]
@@ -171,7 +175,7 @@ def plot(rows: list[dict], path: Path) -> None:
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel(f"|relative cost gap to IPOPT at 1e-9|, {q[4:]} (floored at 1e-12)")
-        ax.set_ylabel(f"{t.replace('_ms', '')} time per solve (ms, whole call)")
+        ax.set_ylabel(f"{t.replace('_ms', '').replace('cpu_', 'CPU ')} time per solve (ms, whole call)")
         ax.grid(True, which="both", alpha=0.3)
         if i == 0:
             ax.legend(fontsize=7)
