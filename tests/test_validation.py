@@ -549,7 +549,7 @@ CASES: list[Case] = [
     Case("solver", "make_solver('nope')",
          lambda: __import__("autoberth.solvers", fromlist=["x"]).make_solver("nope"), ValueError,
          "unknown solver 'nope'; choose one of panoc, panoc-casadi, ipopt-ss, ipopt-ms, fatrop, "
-         "ipopt-ss-full, ipopt-ms-full, fatrop-full, ipopt-ms-jit, fatrop-jit"),
+         "ipopt-ss-full, ipopt-ms-full, fatrop-full, ipopt-ms-jit, fatrop-jit, acados-sqp, acados-rti"),
     Case("solver", "ipopt-ms solve: NaN in eta_f", lambda: ipopt().solve(p_with(6, NAN), WARM), ValueError,
          "ipopt-ms: parameter vector is not finite in block(s) eta_f (p[6] = nan)"),
     Case("solver", "ipopt-ms solve: warm start (3, 40)", lambda: ipopt().solve(P0, WARM.T), ValueError,
@@ -598,10 +598,10 @@ CASES: list[Case] = [
                                             toml=TOML_GOOD, file="good.toml"),
          None, "exit 2, one line: autoberth: --solvers: unknown solver 'nope'; choose one of panoc, "
                "panoc-casadi, ipopt-ss, ipopt-ms, fatrop, ipopt-ss-full, ipopt-ms-full, fatrop-full, "
-               "ipopt-ms-jit, fatrop-jit",
+               "ipopt-ms-jit, fatrop-jit, acados-sqp, acados-rti",
          check=one_line_exit_2("autoberth: --solvers: unknown solver 'nope'; choose one of panoc, "
                                "panoc-casadi, ipopt-ss, ipopt-ms, fatrop, ipopt-ss-full, ipopt-ms-full, "
-                               "fatrop-full, ipopt-ms-jit, fatrop-jit")),
+                               "fatrop-full, ipopt-ms-jit, fatrop-jit, acados-sqp, acados-rti")),
     Case("cli", "dock bad.toml with traffic semi_axes = [1e300, 1e300]",
          cli("dock", "bad.toml", "--out", "o",
              toml=TOML_GOOD + "[[traffic]]\ncenter = [70.0, 50.0]\nsemi_axes = [1e300, 1e300]\n"),

@@ -466,7 +466,7 @@ REALTIME_HELP = ("cap each PANOC solve at the real-time budget (wall clock): the
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .bench import DEFAULT_SOLVERS
+    from .bench import default_solvers
     from .solvers import SOLVER_NAMES
 
     ap = argparse.ArgumentParser(prog="autoberth", description="Dock a boat by itself.")
@@ -503,7 +503,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=cmd_rig)
     b = sub.add_parser("bench", help="paired solver benchmark on the same problems")
     b.add_argument("scenarios", nargs="+", help="scenario TOML files")
-    b.add_argument("--solvers", default=",".join(DEFAULT_SOLVERS),
+    b.add_argument("--solvers", default=",".join(default_solvers()),
                    help=f"comma-separated, from {', '.join(SOLVER_NAMES)} (default: %(default)s)")
     b.add_argument("--horizon", type=int, nargs="+", default=[40],
                    help="horizon lengths N; other than 40 runs the scaling study (one solver built per size)")

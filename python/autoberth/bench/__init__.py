@@ -21,7 +21,7 @@ Rows:
 - ``acados-sqp``, ``acados-rti``: acados' SQP with HPIPM, to convergence and one real-time
   iteration per step (``solvers.acados``), sized like the CasADi baselines; the generated
   solvers are built in build/acados/gen, once per size (~20 s each at the sizes the shipped
-  scenarios meet), then loaded;
+  scenarios meet), then loaded; in the default rows where acados is set up (``default_solvers``);
 - ``panoc-rt4.5``, ``panoc-rt10``: PANOC with the real-time wall-clock cap (4.5 ms, 10 ms) on
   the same problems: how often the cap binds and what it costs. Timing-dependent by nature, so
   measured apart from the reproducible rows.
@@ -53,7 +53,16 @@ ABS_SLACK = 1e-3  # cost units: "within 1 %" also passes within this absolute sl
 TIGHT_SLACK = 1e-6  # the same with a slack far below any gap that matters
 REALTIME_CAPS_MS = (4.5, 10.0)  # the real-time rows: PANOC with these wall-clock caps
 DEFAULT_SOLVERS = ("panoc", "ipopt-ms", "fatrop", "ipopt-ss", "ipopt-ms-full", "fatrop-full",
-                   "ipopt-ss-full", "panoc-casadi", "acados-sqp", "acados-rti")
+                   "ipopt-ss-full", "panoc-casadi")
+ACADOS_ROWS = ("acados-sqp", "acados-rti")
+
+
+def default_solvers() -> tuple[str, ...]:
+    """The default rows: ``DEFAULT_SOLVERS``, and the acados rows where acados is set up (a
+    source checkout after ./build.sh; an installed wheel has no acados)."""
+    from ..solvers.acados import is_set_up
+
+    return DEFAULT_SOLVERS + (ACADOS_ROWS if is_set_up() else ())
 
 
 def realtime_name(cap_ms: float) -> str:

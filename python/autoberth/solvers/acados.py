@@ -101,6 +101,13 @@ def pinned_wheel() -> str:
 _TEMPLATE: Any = None
 
 
+def is_set_up() -> bool:
+    """Whether the acados tree is laid out (``./build.sh``): files only, nothing imported."""
+    root = acados_dir() / "root"
+    return (root / "lib" / "libacados.so").exists() and \
+        (root / "interfaces" / "acados_template" / "acados_template" / "__init__.py").exists()
+
+
 def acados_template():
     """The ``acados_template`` module, imported once with the project's casadi (raises
     ``AcadosUnavailable`` with one line when acados is not set up)."""
