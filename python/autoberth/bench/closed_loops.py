@@ -60,7 +60,7 @@ def write_csv(rows: list[dict], out: Path) -> None:
         w = csv.DictWriter(fh, fieldnames=COLUMNS)
         w.writeheader()
         for r in rows:
-            w.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in r.items()})
+            w.writerow({k: (f"{v:.7g}" if isinstance(v, float) else v) for k, v in r.items()})
 
 
 def main(argv=None) -> int:
