@@ -72,7 +72,7 @@ import casadi as cs
 import numpy as np
 
 from ..ocp import NU, NX, Formulation, Sizes
-from .base import SolveOutcome, Status
+from .base import SolveOutcome, Status, check_solve_inputs
 
 NXB = NX + NU
 ACADOS_DIR_ENV = "AUTOBERTH_ACADOS_DIR"
@@ -400,21 +400,7 @@ class AcadosOcpBaseline:
         self._pi, self._lam, self._last_nu = other._pi, other._lam, other._last_nu
 
     def _check(self, p, nu_warm) -> tuple[np.ndarray, np.ndarray]:
-        p = self.layout.check(p, self.name)
-        lo, hi = p[self.layout["nu_min"]], p[self.layout["nu_max"]]
-        if np.any(lo > hi):
-            raise ValueError(f"{self.name}: nu_min {lo} exceeds nu_max {hi}")
-        try:
-            nu = np.asarray(nu_warm, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"{self.name}: warm start must be numbers") from None
-        n = self.sizes.horizon
-        if nu.shape not in ((n, NU), (n * NU,)):
-            raise ValueError(f"{self.name}: warm start needs {n} x {NU} numbers, got shape {nu.shape}")
-        nu = nu.reshape(n, NU)
-        if not np.all(np.isfinite(nu)):
-            raise ValueError(f"{self.name}: warm start is not finite")
-        return p, nu
+        return check_solve_inputs(self.name, self.layout, self.sizes.horizon, p, nu_warm)
 
     def _duals(self, nu_warm: np.ndarray):
         if not self.settings.dual_warm_start or self._last_nu is None or self._pi is None \

@@ -33,6 +33,27 @@ class Status(StrEnum):
 _FAILED = frozenset({Status.NOT_FINITE, Status.COST_ERROR, Status.INFEASIBLE, Status.ERROR})
 
 
+def check_solve_inputs(name: str, layout, horizon: int, p, nu_warm) -> tuple[np.ndarray, np.ndarray]:
+    """The checks every baseline's ``solve`` makes before its backend sees anything: ``p`` a
+    finite parameter vector of ``layout`` with nu_min <= nu_max, ``nu_warm`` finite numbers of
+    shape (horizon, 3) or (3 horizon,). Returns (p, nu_warm as (horizon, 3)); one-line
+    ``ValueError`` naming ``name`` otherwise."""
+    p = layout.check(p, name)
+    lo, hi = p[layout["nu_min"]], p[layout["nu_max"]]
+    if np.any(lo > hi):
+        raise ValueError(f"{name}: nu_min {lo} exceeds nu_max {hi}")
+    try:
+        nu = np.asarray(nu_warm, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: warm start must be numbers") from None
+    if nu.shape not in ((horizon, 3), (horizon * 3,)):
+        raise ValueError(f"{name}: warm start needs {horizon} x 3 numbers, got shape {nu.shape}")
+    nu = nu.reshape(horizon, 3)
+    if not np.all(np.isfinite(nu)):
+        raise ValueError(f"{name}: warm start is not finite")
+    return p, nu
+
+
 @dataclass(frozen=True)
 class SolveOutcome:
     """The result of one solve, in physical units.

@@ -91,7 +91,7 @@ import casadi as cs
 import numpy as np
 
 from ..ocp import BOUNDARY, MOVING, NU, NX, STATIC, Formulation, ParamLayout, Sizes
-from .base import SolveOutcome, Status
+from .base import SolveOutcome, Status, check_solve_inputs
 
 NXB = NX + NU  # augmented state xbar = (eta, nu_prev)
 
@@ -219,22 +219,7 @@ class _CasadiBaseline:
         self.last_stats: dict = {}  # the solver's stats() of the last solve, for diagnosis
 
     def _check(self, p, nu_warm) -> tuple[np.ndarray, np.ndarray]:
-        p = self.layout.check(p, self.name)
-        lo, hi = self._box(p)
-        if np.any(lo > hi):
-            raise ValueError(f"{self.name}: nu_min {lo} exceeds nu_max {hi}")
-        try:
-            nu = np.asarray(nu_warm, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"{self.name}: warm start must be numbers") from None
-        n = self.sizes.horizon
-        if nu.shape not in ((n, NU), (n * NU,)):
-            raise ValueError(f"{self.name}: warm start needs {n} x {NU} numbers, got shape "
-                             f"{nu.shape}")
-        nu = nu.reshape(n, NU)
-        if not np.all(np.isfinite(nu)):
-            raise ValueError(f"{self.name}: warm start is not finite")
-        return p, nu
+        return check_solve_inputs(self.name, self.layout, self.sizes.horizon, p, nu_warm)
 
     def _box(self, p) -> tuple[np.ndarray, np.ndarray]:
         return p[self.layout["nu_min"]], p[self.layout["nu_max"]]
