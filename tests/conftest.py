@@ -23,14 +23,15 @@ def pytest_configure(config):
     end), never in the source tree nor in the user's cache: the CasADi JIT libraries
     (``AUTOBERTH_JIT_DIR``, inherited by the CLI subprocesses) and hypothesis's storage (its
     example database and the constants and unicode caches it fills while collecting, which
-    default to ./.hypothesis)."""
+    default to ./.hypothesis) and the generated acados solvers (``AUTOBERTH_ACADOS_GEN_DIR``)."""
     global _CACHES
     from hypothesis.configuration import set_hypothesis_home_dir
 
-    from autoberth.solvers import casadi_nlp
+    from autoberth.solvers import acados, casadi_nlp
 
     _CACHES = Path(tempfile.mkdtemp(prefix="autoberth-tests-"))
     os.environ[casadi_nlp.JIT_DIR_ENV] = str(_CACHES / "jit")
+    os.environ[acados.ACADOS_GEN_ENV] = str(_CACHES / "acados")  # generated acados solvers
     set_hypothesis_home_dir(_CACHES / "hypothesis")
 
 

@@ -79,7 +79,7 @@ def test_sqp_and_panoc_reach_the_same_cost(sqp, problems):
         assert np.all(a.nu >= lo) and np.all(a.nu <= hi)
     (tag, info), = sqp.jit_s.items()  # one size built, and it says where its solver is
     assert tag == sqp.compact(problems[0][0])[0].tag()
-    assert str(acados.acados_dir() / "gen") in info["file"] and info["load_s"] >= 0
+    assert str(acados.acados_gen_dir()) in info["file"] and info["load_s"] >= 0
 
 
 @needs_acados

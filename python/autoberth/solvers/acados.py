@@ -47,7 +47,8 @@ bin/t_renderer, interfaces/acados_template/acados_template). Only that interface
 on sys.path, at its end, so ``acados_template`` imports the project's casadi (3.8.2); the
 wheel's own casadi is never importable. ``AUTOBERTH_ACADOS_DIR`` overrides the folder.
 
-Generated code: build/acados/gen/<name>-<key>, key = sha256 of the serialised CasADi model
+Generated code: build/acados/gen/<name>-<key> (or $AUTOBERTH_ACADOS_GEN_DIR), key = sha256 of the
+serialised CasADi model
 (dynamics and both costs, so any change to a formulation piece or a size gives a new key), the
 solver options, the wheel's version and the compile flags. Built once, then loaded; a build
 holds a file lock, so concurrent processes never see half a solver.
@@ -76,6 +77,9 @@ from .base import SolveOutcome, Status, check_solve_inputs
 
 NXB = NX + NU
 ACADOS_DIR_ENV = "AUTOBERTH_ACADOS_DIR"
+#: where generated solvers (and the I/O helper) go, when not ``<acados dir>/gen`` (the tests
+#: point it at their temporary folder, so that they write nothing into the checkout)
+ACADOS_GEN_ENV = "AUTOBERTH_ACADOS_GEN_DIR"
 _CHECKOUT = Path(__file__).resolve().parents[3]
 COMPILE_FLAGS = "-O2"  # acados' default; see the module docstring for the compile times
 
@@ -87,6 +91,14 @@ class AcadosUnavailable(RuntimeError):
 def acados_dir() -> Path:
     """The folder of the acados install and its generated solvers."""
     return Path(os.environ.get(ACADOS_DIR_ENV) or _CHECKOUT / "build" / "acados")
+
+
+def acados_gen_dir() -> Path:
+    """The folder of the generated solvers and the I/O helper (``$AUTOBERTH_ACADOS_GEN_DIR``,
+    else ``acados_dir() / "gen"``), created when missing."""
+    out = Path(os.environ.get(ACADOS_GEN_ENV) or acados_dir() / "gen")
+    out.mkdir(parents=True, exist_ok=True)
+    return out
 
 
 def pinned_wheel() -> str:
@@ -229,18 +241,18 @@ _IO: Any = None
 
 
 def _io_library():
-    """The helper of ``_IO_SOURCE``, compiled once (build/acados/io-<hash>.so) and loaded."""
+    """The helper of ``_IO_SOURCE``, compiled once (``acados_gen_dir()/io-<hash>.so``) and loaded."""
     global _IO
     if _IO is None:
         import subprocess
 
-        base = acados_dir()
+        base, gen = acados_dir(), acados_gen_dir()
         key = hashlib.sha256(_IO_SOURCE.encode()).hexdigest()[:16]
-        lib = base / f"io-{key}.so"
+        lib = gen / f"io-{key}.so"
         if not lib.exists():
-            src = base / f"io-{key}.c"
+            src = gen / f"io-{key}.c"
             src.write_text(_IO_SOURCE)
-            part = base / f"io-{key}.{os.getpid()}.part"
+            part = gen / f"io-{key}.{os.getpid()}.part"
             run = subprocess.run(["gcc", "-O2", "-fPIC", "-shared", str(src), "-o", str(part),
                                   f"-L{base / 'root' / 'lib'}", "-lacados"], capture_output=True, text=True)
             if run.returncode != 0:
@@ -311,7 +323,7 @@ class AcadosOcpBaseline:
         kind = "rti" if self.settings.rti else "sqp"
         key = self._key(*model_parts)
         name = f"autoberth_{kind}_{key}"
-        out = acados_dir() / "gen" / name
+        out = acados_gen_dir() / name
         json_file = out / "acados_ocp.json"
         library = out / f"libacados_ocp_solver_{name}.so"
         done = out / "built"
