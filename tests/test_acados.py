@@ -15,7 +15,7 @@ import pytest
 
 from autoberth.ocp import Formulation, Sizes
 from autoberth.solvers import REGISTRY, Status, acados, make_solver
-from test_baselines import cruise, realistic_p
+from test_baselines import recorded_steps
 
 SIZES = Sizes()
 
@@ -25,19 +25,8 @@ needs_acados = pytest.mark.skipif(
 
 
 def _problems(n: int = 4):
-    """``n`` recorded steps of one MPC run on the realistic problem, driven by PANOC (cold from
-    the cruise plan, then each warm-started from the shifted plan)."""
-    form, ref = Formulation(SIZES), make_solver("panoc", SIZES)
-    eta0, nu_prev, warm = np.zeros(3), np.array([1.0, 0.0, 0.0]), cruise()
-    out = []
-    for _ in range(n):
-        p = realistic_p(eta0=eta0, nu_prev=nu_prev)
-        out.append((p, warm))
-        plan = ref.solve(p, warm).nu
-        eta0 = np.asarray(form.step(eta0, plan[0])).ravel()
-        nu_prev = plan[0].copy()
-        warm = np.vstack([plan[1:], plan[-1:]])
-    return out
+    """``n`` recorded steps of one MPC run on the realistic problem, driven by PANOC."""
+    return recorded_steps(make_solver("panoc", SIZES), n)
 
 
 @pytest.fixture(scope="module")

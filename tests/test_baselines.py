@@ -45,6 +45,22 @@ def cruise(sizes: Sizes = SIZES) -> np.ndarray:
     return np.tile([1.0, 0.0, 0.0], (sizes.horizon, 1))
 
 
+def recorded_steps(driver, n: int = 4, sizes: Sizes = SIZES) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``n`` recorded steps (p, warm start) of one MPC run on the realistic problem, driven by
+    the solver ``driver``: cold from the cruise plan, then each warm-started from the shifted plan."""
+    form = Formulation(sizes)
+    eta0, nu_prev, warm = np.zeros(3), np.array([1.0, 0.0, 0.0]), cruise(sizes)
+    out = []
+    for _ in range(n):
+        p = realistic_p(sizes, eta0=eta0, nu_prev=nu_prev)
+        out.append((p, warm))
+        plan = driver.solve(p, warm).nu
+        eta0 = np.asarray(form.step(eta0, plan[0])).ravel()
+        nu_prev = plan[0].copy()
+        warm = np.vstack([plan[1:], plan[-1:]])
+    return out
+
+
 @pytest.fixture(scope="module")
 def form():
     return Formulation(SIZES)

@@ -10,28 +10,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from autoberth.ocp import Formulation, Sizes
+from autoberth.ocp import Sizes
 from autoberth.solvers import REGISTRY, casadi_nlp
-from test_baselines import cruise, realistic_p
+from test_baselines import recorded_steps
 
 SIZES = Sizes()
 PAIRS = {"ipopt-ms-jit": "ipopt-ms", "fatrop-jit": "fatrop"}
 
 
 def _problems():
-    """Four recorded steps of one MPC run (cold, then each warm-started from the shifted plan),
-    all of one size, driven by ipopt-ms."""
-    form, ref = Formulation(SIZES), casadi_nlp.make("ipopt-ms", SIZES)
-    eta0, nu_prev, warm = np.zeros(3), np.array([1.0, 0.0, 0.0]), cruise()
-    out = []
-    for _ in range(4):
-        p = realistic_p(eta0=eta0, nu_prev=nu_prev)
-        out.append((p, warm))
-        plan = ref.solve(p, warm).nu
-        eta0 = np.asarray(form.step(eta0, plan[0])).ravel()
-        nu_prev = plan[0].copy()
-        warm = np.vstack([plan[1:], plan[-1:]])
-    return out
+    """Four recorded steps of one MPC run on the realistic problem, driven by ipopt-ms."""
+    return recorded_steps(casadi_nlp.make("ipopt-ms", SIZES), 4)
 
 
 @pytest.fixture(scope="module")
