@@ -241,3 +241,107 @@ def test_a_berth_refusal_without_a_named_obstacle_names_the_nearest():
                         "berth (71.0, 55.0): the berth is 9.0 m from free water reachable from the start; the "
                         "nearest obstacle is 0, 1.00 m from the hull at the berth")
     assert out.about == "berth"
+
+
+# -- turning round where there is room, then backing the rest of the path --------------------
+
+def _canal(basin: bool = True):
+    """canal-facing-out.toml, or the same canal with no basin (a channel 12.5 m wide from end
+    to end: no room to turn round anywhere)."""
+    raw = __import__("tomllib").loads((SCENARIOS / "berths" / "canal-facing-out.toml").read_text())
+    if not basin:
+        raw["harbor"]["boundary"] = [[0, 24], [150, 24], [150, 36.5], [0, 36.5]]
+        raw["start"]["pose"] = [20.0, 28.0, 0.0]
+    return parse_scenario(raw, "canal.toml")
+
+
+def _plan(scenario):
+    return plan_approach(scenario, scenario.harbor, route_maps(scenario.harbor, scenario.vessel),
+                         np.asarray(scenario.start, float))
+
+
+def test_a_berth_facing_out_of_a_narrow_canal_is_backed_into_after_turning_round_in_the_basin():
+    from autoberth.planning.approach import turn_room
+    from autoberth.planning.planner import PathTracker
+
+    sc = _canal()
+    plan = _plan(sc)
+    assert plan.approach.kind in ("side", "stern") and math.isfinite(plan.s_astern)
+    tr = PathTracker(plan.path)
+    turn_at = tr.point_at(plan.s_astern)
+    assert turn_at[0] < 80.0, "the turn round is in the basin, not in the canal (x > 80)"
+    # the turn there keeps the margin on the real hull, and it is a turn round
+    before, back = tr.heading_at(plan.s_astern - 1e-6), tr.heading_at(plan.s_astern + 1e-6) + math.pi
+    assert abs(plan.astern_turn) > math.radians(150)
+    assert turn_room(sc, (*turn_at, before), back)[1] is None
+    # why: arriving ahead, the boat has no room to turn to the berth heading at the staging point
+    arrive = tr.heading_at(plan.s_stage - 1e-6)
+    assert turn_room(sc, (*plan.approach.staging[:2], arrive), sc.goal.pose[2])[1] is not None
+    # the rest of the path is sailed astern: its heading reversed ends near the berth heading
+    assert abs(math.remainder(arrive + math.pi - sc.goal.pose[2], 2 * math.pi)) < math.radians(30)
+
+
+def test_with_no_room_to_turn_round_anywhere_the_candidates_say_so():
+    plan = _plan(_canal(basin=False))
+    assert plan.approach.kind == "direct" and not math.isfinite(plan.s_astern)
+    assert any("nor to turn round before it" in why for why in plan.rejected), plan.rejected
+
+
+def test_the_phase_on_a_route_that_turns_round():
+    from autoberth.control.config import SupervisorConfig
+    from autoberth.control.route import Route
+    from autoberth.control.targets import astern_phase
+
+    sc = _canal()
+    route = Route.from_plan(_plan(sc), sc)
+    cfg = SupervisorConfig()
+    s_t = route.s_astern
+    ahead = route.tracker.heading_at(s_t - 1e-6)
+    back = route.astern_heading(s_t)
+    at = lambda s, psi, was="": astern_phase(route, s, (*route.tracker.point_at(s), psi), cfg, was)  # noqa: E731
+    assert at(s_t - cfg.stage_zone - 1.0, ahead) == ""  # on the way to the turn point
+    assert at(s_t, ahead) == "turning"  # arrived, not turned yet
+    assert at(s_t, back + math.radians(10)) == "backing"  # turned (within round_heading)
+    assert at(s_t + cfg.round_committed + 0.5, ahead) == "backing"  # well past it, whatever the heading
+    # backing holds through a bend, where the heading lags the path's (no flicker back to turning)
+    assert at(s_t + 1.0, back + math.radians(60), was="backing") == "backing"
+    # another route has no phase
+    assert astern_phase(replace(route, s_astern=math.inf), s_t, (0.0, 0.0, 0.0), cfg) == ""
+
+
+def test_a_corner_into_a_canal_gets_a_lead_in_lined_up_with_it_and_an_open_corner_does_not():
+    from autoberth.planning import planner
+    from autoberth.planning.approach import HULL_BUFFER, lead_ins, turn_room
+
+    raw = __import__("tomllib").loads((SCENARIOS / "berths" / "canal-facing-out.toml").read_text())
+    raw["harbor"]["obstacles"] = []
+    raw["start"]["pose"] = [70.0, 44.0, 0.0]  # north of the mouth: the path turns 55° into it
+    raw["goal"]["pose"] = [120.0, 30.25, 0.0]
+    sc = parse_scenario(raw, "mouth.toml")
+    check = approach_checker(sc)
+    pmap = planner.padded_map(sc.harbor, sc.vessel)
+    path = planner.plan_path(pmap, np.asarray(sc.start[:2]), np.asarray(sc.goal.pose[:2]))
+    assert len(path) == 3 and abs(math.remainder(_hd(path[2] - path[1]) - _hd(path[1] - path[0]), 2 * math.pi)) > 0.5
+    led = lead_ins(check, pmap, path)
+    assert len(led) == 4 and np.allclose(led[[0, 2, 3]], path)
+    lead, corner = led[1], led[2]
+    assert lead[0] < 80.0  # in the basin
+    t_out = _hd(path[2] - path[1])
+    assert abs(math.remainder(_hd(corner - lead) - t_out, 2 * math.pi)) < 1e-6  # lined up with the canal
+    assert np.hypot(*(corner - lead)) >= sc.vessel.length / 2 - 1e-9
+    assert turn_room(sc, (*lead, _hd(lead - led[0])), t_out, HULL_BUFFER)[1] is None  # room to line up there
+    # a corner with room all round is left alone
+    open_sc = parse_scenario({"name": "open", "harbor": {"boundary": [[0, 0], [100, 0], [100, 100], [0, 100]]},
+                              "start": {"pose": [10.0, 10.0, 0.0]}, "goal": {"pose": [50.0, 50.0, 90.0]}}, "open.toml")
+    corner_path = np.array([[10.0, 10.0], [50.0, 10.0], [50.0, 50.0]])
+    open_map = planner.padded_map(open_sc.harbor, open_sc.vessel)
+    assert lead_ins(approach_checker(open_sc), open_map, corner_path) is corner_path
+
+
+def approach_checker(scenario):
+    from autoberth.planning.approach import HULL_BUFFER, _checker
+    return _checker(scenario, scenario.harbor, HULL_BUFFER)
+
+
+def _hd(d) -> float:
+    return math.atan2(d[1], d[0])

@@ -84,7 +84,7 @@ def test_unknown_solver_is_a_clear_error(tmp_path):
 def test_plan_prints_the_route():
     r = autoberth("plan", "scenarios/small.toml")
     assert r.returncode == 0, r.stderr
-    assert r.stdout.startswith("small: route of 66.4 m, 4 points; approach side: ")
+    assert r.stdout.startswith("small: route of 69.8 m, 5 points; approach side: ")
     assert "x_m" in r.stdout and "psi_deg" in r.stdout
 
 

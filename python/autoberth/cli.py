@@ -6,6 +6,7 @@ exit 1 = ran but did not dock (or made contact), exit 2 = bad input or no path.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import tempfile
 from pathlib import Path
@@ -389,8 +390,11 @@ def _plan_ending(r) -> str:
     """How route ``r`` ends: the path to the staging pose, then the leg (or the direct way in)."""
     length = r.tracker.length
     if r.approach is not None:
-        return (f"{r.s_stage:.1f} m of path to the staging pose, then {r.approach.distance:.1f} m "
-                f"{_LEG.get(r.kind, r.kind)} into the berth")
+        leg = f"{r.approach.distance:.1f} m {_LEG.get(r.kind, r.kind)} into the berth"
+        if r.turns_round:
+            return (f"{r.s_astern:.1f} m of path ahead, a turn round of {math.degrees(r.astern_turn):+.0f}°, "
+                    f"{r.s_stage - r.s_astern:.1f} m of path astern to the staging pose, then {leg}")
+        return f"{r.s_stage:.1f} m of path to the staging pose, then {leg}"
     if r.astern:
         return (f"the path straight into the berth; from {r.s_stage:.1f} m along it the last "
                 f"{length - r.s_stage:.1f} m astern")
@@ -420,6 +424,7 @@ def cmd_plan(args) -> int:
             "scenario": scenario.name, "plant": plant_kwargs["plant"], "approach": r.kind,
             "approach_detail": detail, "length_m": round(r.tracker.length, 3),
             "staging_s_m": round(r.s_stage, 3), "astern": bool(r.astern),
+            "turn_round_s_m": round(r.s_astern, 3) if r.turns_round else None,
             "columns": ["x_m", "y_m", "s_m", "psi_deg", "point"],
             "path": [[round(x, 3), round(y, 3), round(s, 3), None if psi is None else round(psi, 3), label]
                      for x, y, s, psi, label in rows]}))

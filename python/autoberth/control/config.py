@@ -40,6 +40,11 @@ class SupervisorConfig:
     direct_staged_distance: float = 2.0
     #: rad (20°): ... and with the berth heading within this
     direct_staged_heading: float = math.radians(20)
+    #: rad (20°): turning round on the way to the staging point (``Route.s_astern``), the boat
+    #: starts backing once its heading is within this of the path's heading reversed
+    round_heading: float = math.radians(20)
+    #: m: ... or once it is this far past the turn point (it is backing, whatever its heading)
+    round_committed: float = 3.0
     #: m: a planned approach's staging pose is reached within this (then the leg begins)
     leg_staged_distance: float = 1.5
     #: rad (15°): ... and with the berth heading within this

@@ -35,6 +35,10 @@ class Route:
     astern: bool  # the leg into the berth is sailed astern
     s_stage: float  # m along the path: the staging point (the path's end when there is none)
     approach: Approach | None = None  # None: the direct route
+    #: m along the path where the boat turns round, then sails the path astern to the staging
+    #: point (``ApproachPlan.s_astern``; inf: none)
+    s_astern: float = math.inf
+    astern_turn: float = 0.0  # rad, the signed turn there (the way whose footprint was checked)
 
     @property
     def kind(self) -> str:
@@ -50,7 +54,8 @@ class Route:
         if plan.approach.kind == DIRECT:
             return cls.from_path(plan.path, scenario)
         return cls(path=np.asarray(plan.path, float), tracker=PathTracker(plan.path),
-                   astern=plan.approach.kind == "stern", s_stage=plan.s_stage, approach=plan.approach)
+                   astern=plan.approach.kind == "stern", s_stage=plan.s_stage, approach=plan.approach,
+                   s_astern=plan.s_astern, astern_turn=plan.astern_turn)
 
     @classmethod
     def from_path(cls, path, scenario: Scenario) -> Route:
@@ -68,6 +73,15 @@ class Route:
             legs = np.linalg.norm(np.diff(path, axis=0), axis=1)
             s_stage = max(tracker.length - float(np.sum(legs[-2:])) - v.length, 0.0)
         return cls(path=path, tracker=tracker, astern=astern, s_stage=s_stage)
+
+    @property
+    def turns_round(self) -> bool:
+        """The boat turns round on the way to the staging point and backs the rest of it."""
+        return math.isfinite(self.s_astern)
+
+    def astern_heading(self, s: float) -> float:
+        """The heading that sails the path astern at ``s`` m (at least the turn point)."""
+        return self.tracker.heading_at(max(s, self.s_astern) + 1e-6) + math.pi
 
     def leg_only(self, xy) -> Route:
         """The same approach, from ``xy`` straight along its leg (a re-plan once staged)."""

@@ -20,7 +20,9 @@ Modes (:class:`Mode`):
   there and turn to the berth heading, in the direction whose footprint was checked clear;
 - ``approach``: the leg into the berth bow first (or, on the direct fallback route, the final
   approach where the berth heading ramps in and the surge reference slows to zero);
-- ``astern``: the leg into the berth stern first;
+- ``astern``: the leg into the berth stern first; or, on a route that turns round before its
+  staging point (``Route.s_astern``: no room to turn there), the path astern to it, after a stop
+  and a turn on the spot at the turn point (``staging``);
 - ``sideways``: the leg into the berth crabbing sideways;
 - ``turn``: pointing back along the path after a hard dodge: stop and turn on the spot;
 - ``hold``: no path (boxed in): stop within the deceleration limit and keep station.
@@ -46,7 +48,7 @@ from .config import SupervisorConfig
 from .route import Mode, Route
 from .rules import Progress, ReplanPolicy, ReplanRequest, SpeedCaps, TurnBack, wrap
 from .situation import Situation, Waters, stopped_vessels
-from .targets import Aim, Reach, Targets, hold_aim, path_aim, remaining, turn_aim
+from .targets import Aim, Reach, Targets, astern_phase, hold_aim, path_aim, remaining, turn_aim
 from .traffic import GiveWay, KeepClear, stop_short
 
 __all__ = ["Mode", "ReplanRequest", "Route", "Supervisor", "SupervisorConfig", "Targets"]
@@ -107,7 +109,9 @@ class Supervisor:
         if route.staged_leg:
             if self.staged:
                 return Mode(_LEG_MODE[route.kind])
-            return Mode.STAGING if near else Mode.TRANSIT
+            if self._phase == "backing" and not near:
+                return Mode.ASTERN  # turned round on the path: backing to the staging point
+            return Mode.STAGING if near or self._phase == "turning" else Mode.TRANSIT
         if route.astern:
             return Mode.ASTERN if self.staged else Mode.STAGING
         return Mode.APPROACH if near else Mode.TRANSIT
@@ -129,6 +133,7 @@ class Supervisor:
 
     def _set_route(self, route: Route, staged: bool | None = None) -> None:
         self.route, self.s = route, 0.0
+        self._phase = ""  # targets.astern_phase on a route that turns round before its staging point
         self.staged = (not route.astern and not route.staged_leg) if staged is None else staged
         self.progress.restart()
 
@@ -154,6 +159,7 @@ class Supervisor:
         sit = self.situation(snap)  # before the targets: a leg's target stays within its reach
         tr = self.route.tracker
         self.s = tr.project(snap.eta[:2], s_hint=self.s)
+        self._phase = "" if self.staged else astern_phase(self.route, self.s, snap.eta, self.cfg, self._phase)
         s_stop = self.crossing.stop_at(sit, tr, self.s) if self.config.give_way else None
         self._check_heading(sit)
         aim = self._aim(sit)
@@ -185,14 +191,14 @@ class Supervisor:
         turn = self.turn_back.turn
         if turn is not None:
             return turn_aim(self.reach, sit.eta, turn.spot, turn.direction)
-        aim = path_aim(self.reach, self.route, self.s, self.staged, sit.eta, sit.speed_cap, sit.free)
+        aim = path_aim(self.reach, self.route, self.s, self.staged, sit.eta, sit.speed_cap, sit.free, self._phase)
         self.staged = aim.staged
         return aim
 
     def _check_heading(self, sit: Situation) -> None:
         """Start or end a turn back towards the path (transit only, never while holding)."""
         off = wrap(self.route.tracker.heading_at(self.s) - sit.eta[2])
-        in_transit = self._remaining() > self.reach.approach and not (
+        in_transit = self._remaining() > self.reach.approach and not self._phase and not (
             self.staged and (self.route.astern or self.route.staged_leg))
         self.turn_back.check(sit.t, sit.eta, off, in_transit=in_transit, holding=self._hold_pose is not None,
                              harbor=sit.harbor)
@@ -213,7 +219,9 @@ class Supervisor:
         """m still to go: route left to the berth, plus the heading error at L/2 per radian
         while the boat is lined up for the leg (staging turn, leg)."""
         left = self.route.tracker.remaining(self.s)
-        if self.staged or self._remaining() < self.cfg.heading_counts_within:
+        if self._phase == "turning":  # turning round on the path: the turn is progress
+            left += abs(wrap(eta[2] - self.route.astern_heading(self.s))) * self.scenario.vessel.length / 2
+        elif self.staged or self._remaining() < self.cfg.heading_counts_within:
             left += abs(wrap(eta[2] - self.scenario.goal.pose[2])) * self.scenario.vessel.length / 2
         return left
 

@@ -18,7 +18,7 @@ from .config import SupervisorConfig
 from .route import Mode, Route
 from .rules import wrap
 
-__all__ = ["Aim", "Reach", "Targets", "hold_aim", "path_aim", "remaining", "turn_aim"]
+__all__ = ["Aim", "Reach", "Targets", "astern_phase", "hold_aim", "path_aim", "remaining", "turn_aim"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -119,13 +119,14 @@ def turn_aim(r: Reach, eta, spot, direction: int) -> Aim:
     return Aim(np.array([*spot, psi_f]), np.zeros(3), r.weights())
 
 
-def path_aim(r: Reach, route, s: float, staged: bool, eta, cap: float, free) -> Aim:
+def path_aim(r: Reach, route, s: float, staged: bool, eta, cap: float, free, phase: str = "") -> Aim:
     """Along the route: a planned approach (:func:`_leg_aim`), or the direct route: a point one
     cruise-horizon ahead on the path, becoming the end of the leg; the end heading ramps in over
     the final approach; the surge reference slows to zero. ``cap``: the step's speed cap;
-    ``free``: the free water the target must be visible in (None: no map)."""
+    ``free``: the free water the target must be visible in (None: no map); ``phase``: the
+    :func:`astern_phase` on a route that turns round before its staging point."""
     if route.staged_leg:
-        return _leg_aim(r, route, s, staged, eta, cap, free)
+        return _leg_aim(r, route, s, staged, eta, cap, free, phase)
     v, goal, tr = r.vessel, r.goal, route.tracker
     if not staged:
         err = float(np.hypot(*(eta[:2] - tr.point_at(route.s_stage))))
@@ -149,16 +150,18 @@ def path_aim(r: Reach, route, s: float, staged: bool, eta, cap: float, free) -> 
                staged=staged)
 
 
-def _leg_aim(r: Reach, route, s: float, staged: bool, eta, cap: float, free) -> Aim:
+def _leg_aim(r: Reach, route, s: float, staged: bool, eta, cap: float, free, phase: str) -> Aim:
     """A planned approach: the path to the staging point, the turn there, then the leg.
 
     On the path the target runs one cruise-horizon ahead with the path's heading. Within
     ``stage_zone`` m of the staging point the boat stops there and turns, by at most
-    ``turn_step`` of target at a time in the approach's checked direction. Once lined up it
-    follows the leg: the berth heading at full weight, the velocity reference along the leg's
-    direction of travel, slowing to zero at the berth.
+    ``turn_step`` of target at a time in the approach's checked direction. On a route that turns
+    round before the staging point (``phase``, :func:`astern_phase`), it stops at the turn point
+    and turns there the same way, then backs along the path to the staging point. Once lined up
+    it follows the leg: the berth heading at full weight, the velocity reference along the
+    leg's direction of travel, slowing to zero at the berth.
     """
-    v, ap, tr, goal, cfg = r.vessel, route.approach, route.tracker, r.goal, r.cfg
+    ap, tr, goal, cfg = route.approach, route.tracker, r.goal, r.cfg
     if not staged:
         err = float(np.hypot(*(eta[:2] - ap.staging[:2])))
         staged = err < cfg.leg_staged_distance and abs(wrap(eta[2] - goal[2])) < cfg.leg_staged_heading
@@ -167,15 +170,29 @@ def _leg_aim(r: Reach, route, s: float, staged: bool, eta, cap: float, free) -> 
     left = remaining(route, s, staged)
     # a bow leg that the path already arrives lined up with needs no stop at the staging
     # point; a stern or sideways leg starts from rest
-    aligned = ap.kind == "bow" and abs(ap.turn) < cfg.aligned_turn
+    aligned = ap.kind == "bow" and abs(ap.turn) < cfg.aligned_turn and not route.turns_round
+    if phase == "turning" and left > cfg.stage_zone:
+        spot = tr.point_at(route.s_astern)
+        return _turn_on_spot(r, eta, spot, route.astern_heading(route.s_astern), route.astern_turn)
     if not (left > cfg.stage_zone or (aligned and left > cfg.aligned_through)):
         return _staging_turn(r, route, eta)
-    # the path to the staging point; no stop when the path arrives lined up
+    if phase == "backing":
+        return _backing(r, route, s, eta, cap, free, left)
+    return _to_stage(r, route, s, eta, cap, free, aligned, left)
+
+
+def _to_stage(r: Reach, route, s: float, eta, cap: float, free, aligned: bool, left: float) -> Aim:
+    """The path to the staging point (or to the point where the boat turns round), ``left`` m
+    from it; no stop when the path arrives lined up with a bow leg (``aligned``)."""
+    v, ap, tr, goal, cfg = r.vessel, route.approach, route.tracker, r.goal, r.cfg
+    s_end = min(route.s_stage, route.s_astern)
+    left_end = max(s_end - s, 0.0)
     reach = min(r.lookahead, r.reach_now(cap))
-    xy = _visible_ahead(tr, s, eta, reach, free, cfg, route.s_stage) if left > reach else ap.staging[:2]
-    to_go = tr.remaining(s) if aligned else left
+    end_xy = ap.staging[:2] if s_end >= route.s_stage else tr.point_at(s_end)
+    xy = _visible_ahead(tr, s, eta, reach, free, cfg, s_end) if left_end > reach else end_xy
+    to_go = tr.remaining(s) if aligned else left_end
     ref_u = min(v.cruise_speed, r.braking_speed(to_go))
-    psi = tr.heading_at(min(s + r.lookahead, route.s_stage - 1e-6))
+    psi = tr.heading_at(min(s + r.lookahead, s_end - 1e-6))
     weights = {"terminal_psi": r.transit_psi_weight}
     if aligned and left <= r.approach and _lined_up_to_stage(route, s, goal[2], cfg):
         psi = goal[2]
@@ -193,18 +210,53 @@ def _lined_up_to_stage(route, s: float, psi: float, cfg: SupervisorConfig) -> bo
 
 
 def _staging_turn(r: Reach, route, eta) -> Aim:
-    """At the staging point: stop there and turn the checked way round, by at most
-    ``turn_step`` of target at a time."""
-    ap, goal, cfg = route.approach, r.goal, r.cfg
-    left = wrap(goal[2] - eta[2])
-    if ap.turn != 0 and np.sign(left) != np.sign(ap.turn) and abs(left) > cfg.turn_way:
-        left += math.copysign(2 * math.pi, ap.turn)
-    if float(np.hypot(*(eta[:2] - ap.staging[:2]))) > cfg.pivot_tolerance:
-        left = 0.0  # the footprint was checked at the staging point: get there, then turn
+    """At the staging point: stop there and turn to the berth heading."""
+    ap = route.approach
+    return _turn_on_spot(r, eta, ap.staging[:2], r.goal[2], ap.turn)
+
+
+def _turn_on_spot(r: Reach, eta, spot, psi, way: float) -> Aim:
+    """Stop at ``spot`` and turn to heading ``psi`` the checked way round (the sign of ``way``,
+    once more than ``turn_way`` from it the short way), by at most ``turn_step`` of target at
+    a time."""
+    cfg = r.cfg
+    left = wrap(psi - eta[2])
+    if way != 0 and np.sign(left) != np.sign(way) and abs(left) > cfg.turn_way:
+        left += math.copysign(2 * math.pi, way)
+    if float(np.hypot(*(eta[:2] - spot))) > cfg.pivot_tolerance:
+        left = 0.0  # the footprint was checked at the spot: get there, then turn
     psi_f = eta[2] + float(np.clip(left, -cfg.turn_step, cfg.turn_step))
-    return Aim(np.array([ap.staging[0], ap.staging[1], psi_f]), np.zeros(3),
+    return Aim(np.array([spot[0], spot[1], psi_f]), np.zeros(3),
                r.weights(terminal_psi=r.berth_psi_weight, cte=r.point_weight,
-                         stage_psi=r.leg_psi_weight), point=ap.staging[:2])
+                         stage_psi=r.leg_psi_weight), point=np.asarray(spot, float)[:2])
+
+
+def astern_phase(route, s: float, eta, cfg: SupervisorConfig, was: str = "") -> str:
+    """Where the boat is on a route that turns round before its staging point
+    (``Route.s_astern``): "" before the turn point (and on every other route), "turning" at it
+    until the heading is within ``round_heading`` of the path's heading reversed, then
+    "backing": sailing the path astern to the staging point (also once ``round_committed`` m past
+    the turn point, whatever the heading). ``was``: the phase of the step before; backing is
+    kept (the heading target follows the path's bends, which the heading may lag)."""
+    if not route.turns_round or (s < route.s_astern - cfg.stage_zone and was != "backing"):
+        return ""
+    if was == "backing" or s > route.s_astern + cfg.round_committed:
+        return "backing"
+    off = abs(wrap(eta[2] - route.astern_heading(s)))
+    return "backing" if off < cfg.round_heading else "turning"
+
+
+def _backing(r: Reach, route, s: float, eta, cap: float, free, left: float) -> Aim:
+    """Sailing the path astern to the staging point, after turning round on it: the target one
+    astern horizon back along the path with the path's heading reversed, held at the berth's
+    heading weight (the boat must not turn to sail it ahead), braking to a stop at the point."""
+    v, tr, cfg = r.vessel, route.tracker, r.cfg
+    reach = min(r.astern_lookahead, r.reach_now(cap))
+    xy = _visible_ahead(tr, s, eta, reach, free, cfg, route.s_stage) if left > reach else tr.point_at(route.s_stage)
+    psi = route.astern_heading(min(s + reach, route.s_stage - 1e-6))
+    ref_u = -min(abs(v.surge[0]), v.cruise_speed, r.braking_speed(left))
+    return Aim(np.array([xy[0], xy[1], eta[2] + wrap(psi - eta[2])]), np.array([ref_u, 0.0, 0.0]),
+               r.weights(terminal_psi=r.berth_psi_weight, stage_psi=r.leg_psi_weight))
 
 
 def _on_leg(r: Reach, route, s: float, eta, cap: float) -> Aim:

@@ -15,7 +15,18 @@ footprint is clear), then follows the leg: ahead (``bow``), astern (``stern``) o
   path's last stretch into it, sailed at its heading, keeps the margin on the real hull);
 - the hull sweeping the leg (the convex hull of the rectangles at its two ends) keeps the margin;
 - the turn at the staging point, from the heading the path arrives with to the berth heading,
-  sampled every 5 degrees, keeps the margin.
+  sampled every 5 degrees, keeps the margin. Where there is no room to turn there (a berth at
+  the far end of a canal or a dead-end fairway, facing out), the boat turns round earlier: at
+  the point of the path nearest the staging point where the turn on the spot to the path's
+  heading reversed keeps the margin. It sails the rest of the path astern, and at the staging
+  point turns only from that heading to the berth heading, which must keep the margin too. The
+  astern stretch is the transit's path, planned for the hull's circles as the transit is.
+
+Every path, to a staging point or the direct one, gets a *lead-in* before each corner round
+which the hull has no room to turn half a hull length on (the mouth of a canal or a fairway,
+the face of a pier): a point back along the next leg, in free water, where the hull has room to
+line up with it (:func:`lead_ins`). The MPC rounds a corner as it comes; without the lead-in the
+hull is half in the passage before it has turned, and stops against the mouth's wall.
 
 "Keeps the margin" means ``harbor.safety_margin`` plus a buffer from every obstacle and inside
 the boundary: the MPC's ``HULL_BUFFER``, or more for a boat that tracks its plan less closely
@@ -32,25 +43,32 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
 import shapely
-from shapely.geometry import Point
+from shapely.geometry import LineString, Point
 from shapely.geometry import Polygon as ShapelyPolygon
 
 from .. import geometry
 from ..scenario import Harbor, Scenario
 from . import planner
 
-__all__ = ["Approach", "ApproachPlan", "KINDS", "berth_requirements", "plan_approach", "route_maps", "turn_room"]
+__all__ = ["Approach", "ApproachPlan", "KINDS", "berth_requirements", "lead_ins", "plan_approach", "route_maps",
+           "turn_room"]
 
 KINDS = ("bow", "stern", "side")
 #: body-frame direction of travel on the leg, per kind (side: set by which side the boat is on)
 _LEG_SPEED = {"bow": 0.5, "stern": 0.4, "side": 0.25}  # m/s, for ranking only
 _TURN_RATE = 0.12  # rad/s, for ranking only
 _TURN_STEP = math.radians(5.0)
+_ASTERN_SPEED = 0.5  # m/s, for ranking only: the path sailed astern after turning round on it
+_ROUND_STEP = 2.0  # m between the points of a path tried for turning round on it
+#: m: the least distance from the turn round to the staging point (the supervisor's stage zone
+#: and the distance past the turn point at which the boat is backing, whatever its heading): the
+#: two turns stay apart
+_ROUND_CLEAR = 6.0
 _OWN_SLACK = 0.02  # m below the berth pose's own clearance that the leg may come
 #: m the MPC's hull terms keep beyond the safety margin (they are soft); the approach is planned
 #: with it too, so that the MPC never has to fight its way into a staging pose
@@ -88,6 +106,10 @@ class ApproachPlan:
     s_stage: float  # m along ``path`` of the staging point
     cost: float  # s, the ranking estimate
     rejected: tuple[str, ...] = ()  # why other candidates were not taken (for messages)
+    #: m along ``path`` where the boat turns round and from where it sails the path astern to
+    #: the staging point (inf: it arrives ahead, no turn before the staging point)
+    s_astern: float = math.inf
+    astern_turn: float = 0.0  # rad, signed turn there (+ to port)
 
 
 def berth_requirements(scenario: Scenario, harbor: Harbor, buffer: float = 0.0
@@ -114,12 +136,13 @@ class _Checker:
         self.v = scenario.vessel
         self.obstacles = [ShapelyPolygon(o) for o in harbor.obstacles]
         shapely.prepare(self.obstacles)
-        self.boundary = ShapelyPolygon(harbor.boundary)
         self.req, self.req_boundary = berth_requirements(scenario, harbor, buffer)
+        self.inside = ShapelyPolygon(harbor.boundary).buffer(-self.req_boundary, join_style="mitre")
+        shapely.prepare(self.inside)
 
     def clear(self, shape) -> str | None:
         """None if ``shape`` keeps the required clearances, else what it comes too close to."""
-        if not self.boundary.buffer(-self.req_boundary, join_style="mitre").covers(shape):
+        if not self.inside.covers(shape):
             return "the boundary"
         for i, (obs, need) in enumerate(zip(self.obstacles, self.req)):
             if obs.distance(shape) < need - 1e-9:
@@ -231,7 +254,7 @@ def plan_approach(scenario: Scenario, harbor: Harbor, pmap, start_eta,
     errors: list[planner.PlanningError] = []
     for m in reversed(pmaps):  # the exact map first: it leaves the most water
         try:
-            path = planner.plan_path(m, start[:2], goal[:2])
+            path = lead_ins(_checker(scenario, harbor), m, planner.plan_path(m, start[:2], goal[:2]))
             break
         except planner.PlanningError as exc:
             errors.append(exc)
@@ -314,6 +337,7 @@ def _plan_in(scenario, harbor, pmap, start_eta, exclude, kinds, rejected,
         in_padding = not pmap.free.covers(Point(staging[:2]))
         if in_padding:  # the way in is checked on the real hull below, straight from the vertex before
             path = _without_stub(path, v.length / 2)
+        path = lead_ins(check, pmap, path)
         arrive, before = _arrival(path, start[2], v.length / 2)
         if in_padding:
             # the path ends in the padding (snapped into it): the last stretch must clear the
@@ -324,21 +348,109 @@ def _plan_in(scenario, harbor, pmap, start_eta, exclude, kinds, rejected,
                 rejected.append(f"{label}: the way into the staging point comes too close to {why}")
                 continue
         turn, why = _turn_at(check, staging, arrive)
-        if why:
-            rejected.append(f"{label}: no room to turn at the staging point ({why})")
-            continue
         length = _length(path)
-        if length < v.length and _turn_at(check, staging, start[2])[1]:
+        s_astern, round_turn = math.inf, 0.0
+        if why:
+            back = _turn_round(check, path, start[2], staging, arrive)
+            if back is None:
+                rejected.append(f"{label}: no room to turn at the staging point ({why}), "
+                                "nor to turn round before it and back there")
+                continue
+            s_astern, round_turn, turn = back
+        elif length < v.length and _turn_at(check, staging, start[2])[1]:
             # a way in shorter than the hull: the boat does not turn round to follow it, it
             # arrives about as it starts, and must have room to turn from there
             rejected.append(f"{label}: no room to turn at the staging point from the start heading")
             continue
-        cost = length / v.cruise_speed + dist / _LEG_SPEED[kind] + abs(turn) / _TURN_RATE
+        ahead = min(length, s_astern)
+        cost = (ahead / v.cruise_speed + (length - ahead) / _ASTERN_SPEED + dist / _LEG_SPEED[kind]
+                + (abs(turn) + abs(round_turn)) / _TURN_RATE)
         if best is None or cost < best.cost:
             full = np.vstack([path, goal[None, :2]])
-            best = ApproachPlan(Approach(kind, staging, travel, dist, turn), full, length, cost)
+            best = ApproachPlan(Approach(kind, staging, travel, dist, turn), full, length, cost,
+                                s_astern=s_astern, astern_turn=round_turn)
     if best is not None:
-        return ApproachPlan(best.approach, best.path, best.s_stage, best.cost, tuple(rejected))
+        return replace(best, rejected=tuple(rejected))
+    return None
+
+
+_LEAD_TURN = math.radians(30)  # rad: corners of the path sharper than this may need a lead-in
+_LEAD_STEP = 1.0  # m between the lead-in points tried
+
+
+def lead_ins(check: _Checker, pmap, path: np.ndarray) -> np.ndarray:
+    """``path`` with a lead-in before every corner into a passage too narrow to turn in.
+
+    The point path turns on the spot at its corners; where the corner is the mouth of a canal
+    or a narrow fairway (the hull has no room to turn half a hull length into the passage), the
+    MPC, which rounds a corner as it comes, has the hull half in the passage before it has
+    turned, and stops against the mouth's wall. There the boat must arrive lined up with the
+    passage. The lead-in
+    is the point nearest the corner, back along the passage's axis (every ``_LEAD_STEP`` m, from
+    half a hull length to three), that the path reaches in free water, where the hull has room
+    to turn to the passage's heading, and from where the hull sailing into the corner at that
+    heading keeps the margin. A corner with room, or with no such point, is left as it is."""
+    v = check.v
+    out = [np.asarray(path[0], float)]
+    for i in range(1, len(path) - 1):
+        a, b, c = out[-1], np.asarray(path[i], float), np.asarray(path[i + 1], float)
+        t_in, t_out = _heading(b - a), _heading(c - b)
+        turn = _wrap(t_out - t_in)
+        u_out = np.array([math.cos(t_out), math.sin(t_out)])
+        inside = b + min(v.length / 2, float(np.hypot(*(c - b)))) * u_out
+        if abs(turn) > _LEAD_TURN and check.turn(inside, t_in, turn):
+            lead = _lead_in(check, pmap, a, b, t_out)
+            if lead is not None:
+                out.append(lead)
+        out.append(b)
+    out.append(np.asarray(path[-1], float))
+    return np.asarray(out) if len(out) > len(path) else path
+
+
+def _lead_in(check: _Checker, pmap, a: np.ndarray, b: np.ndarray, t_out: float) -> np.ndarray | None:
+    """The lead-in into corner ``b`` reached from ``a`` (see :func:`lead_ins`), or None."""
+    v = check.v
+    u_out = np.array([math.cos(t_out), math.sin(t_out)])
+    for d in np.arange(v.length / 2, 3 * v.length + 1e-9, _LEAD_STEP):
+        p = b - float(d) * u_out
+        if float(np.hypot(*(p - a))) < 1e-6 or not pmap.free.covers(LineString([a, p])):
+            continue
+        if _turn_at(check, np.array([p[0], p[1], t_out]), _heading(p - a))[1]:
+            continue  # no room to line up there, either way round
+        if check.clear(shapely.convex_hull(shapely.union(check.hull((*p, t_out)), check.hull((*b, t_out))))):
+            continue
+        return p
+    return None
+
+
+def _heading(d: np.ndarray) -> float:
+    return float(math.atan2(d[1], d[0]))
+
+
+def _turn_round(check: _Checker, path: np.ndarray, start_psi: float, staging: np.ndarray,
+                arrive: float) -> tuple[float, float, float] | None:
+    """Where the boat turns round on ``path`` to sail the rest of it astern into the staging
+    point, when it has no room to turn there from ``arrive`` (the heading the path arrives with).
+
+    The staging turn is then from ``arrive`` reversed to the staging heading, which must be
+    clear; the turn round is tried every ``_ROUND_STEP`` m back along the path, from
+    ``_ROUND_CLEAR`` m before the staging point, down to the start (where the boat arrives with ``start_psi``): the
+    first point where the hull has room to turn from the path's heading before it to the
+    heading after it, reversed, is taken. Returns (m along the path, the signed turn round, the
+    signed staging turn), or None."""
+    turn, why = _turn_at(check, staging, _wrap(arrive + math.pi))
+    if why:
+        return None
+    tracker = planner.PathTracker(path)
+    length = tracker.length
+    for s in np.append(np.arange(length - _ROUND_CLEAR, 0.0, -_ROUND_STEP), 0.0):
+        s = float(s)
+        before = start_psi if s <= 1e-9 else tracker.heading_at(s - 1e-6)
+        back = _wrap(tracker.heading_at(s + 1e-6) + math.pi)
+        xy = tracker.point_at(s)
+        spin, why = _turn_at(check, np.array([xy[0], xy[1], back]), before)
+        if why is None:
+            return s, spin, turn
     return None
 
 
