@@ -303,7 +303,8 @@ def test_suite_runs_take_the_perception(tmp_path):
 
     sc = _short(FERRY, 10.0)
     (task,) = suite.make_tasks([sc], tmp_path, perception="ais")
-    assert task.perception == "ais"
+    assert task.perception == "ais" and not task.realtime
+    assert all(t.realtime for t in suite.make_tasks([sc], tmp_path, random=1, realtime=True))
     row = suite.run_one(task)
     assert row["reason"] == "time limit" and "perception_mode" not in row
     assert (Path(task.out_dir) / "tracks.csv").read_text().startswith(",".join(TRACKS_HEADER))

@@ -219,6 +219,9 @@ def main(argv=None) -> int:
     ap.add_argument("--scheduler", default=None, help="a Dask scheduler address, tcp://HOST:PORT")
     ap.add_argument("--plant", choices=S.PLANTS, default="kinematic")
     ap.add_argument("--solver", default="panoc")
+    ap.add_argument("--realtime", action="store_true",
+                    help="cap each PANOC solve at its real-time budget (wall clock: the runs then "
+                         "depend on the machine's load)")
     ap.add_argument("--timeout", type=float, default=S.DEFAULT_TIMEOUT_S,
                     help="wall-clock seconds per run (default %(default)g)")
     ap.add_argument("--weather", action="store_true",
@@ -257,7 +260,7 @@ def main(argv=None) -> int:
                          for sc in scenarios]
         client = S.connect(args.scheduler) if args.scheduler else None
         tasks = S.make_tasks(scenarios, args.out, solver=args.solver, timeout=args.timeout,
-                             plant=args.plant)
+                             plant=args.plant, realtime=args.realtime)
     except S.SuiteError as exc:
         print(f"marina_sweep: {exc}", file=sys.stderr)
         return 2

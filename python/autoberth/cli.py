@@ -462,7 +462,7 @@ def cmd_suite(args) -> int:
         result = suite.run_suite(scenarios, out, errors=errors, random=args.random, seed=args.seed,
                                  workers=args.workers, client=client, solver=args.solver,
                                  timeout=args.timeout, progress=True, plant=args.plant,
-                                 perception=args.perception)
+                                 perception=args.perception, realtime=args.realtime)
     except suite.SuiteError as exc:
         raise CliError(str(exc)) from None
     finally:
@@ -559,6 +559,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the boat the runs dock (default kinematic); on dynamic or can every random "
                          "variant also gets random wind and current")
     su.add_argument("--perception", default=None, choices=PERCEPTION_MODES, help=PERCEPTION_HELP)
+    su.add_argument("--realtime", action="store_true", help=REALTIME_HELP)
     su.add_argument("--timeout", type=float, default=600.0, metavar="S",
                     help="wall-clock seconds per run before it counts as failed (default 600)")
     su.set_defaults(func=cmd_suite)

@@ -339,6 +339,7 @@ class Task:
     plant: str = "kinematic"  # one of PLANTS
     weather: str = ""  # the weather column (:func:`_weather_of`); "": "calm" or "file"
     perception: str | None = None  # what the controller knows of the traffic; None: the scenario's
+    realtime: bool = False  # PANOC capped at its wall-clock budget (the run depends on the load)
 
 
 def _windy(env: Environment | None) -> bool:
@@ -361,7 +362,7 @@ def _folder_name(name: str) -> str:
 
 def make_tasks(scenarios: Sequence[Scenario], out: str | Path, *, random: int = 0, seed: int = 0,
                solver: str | Solver = "panoc", timeout: float = DEFAULT_TIMEOUT_S,
-               plant: str = "kinematic", perception: str | None = None) -> list[Task]:
+               plant: str = "kinematic", perception: str | None = None, realtime: bool = False) -> list[Task]:
     """The suite's tasks, in order: each scenario, then its ``random`` variants (with random
     weather on a plant other than the kinematic one).
 
@@ -387,7 +388,8 @@ def make_tasks(scenarios: Sequence[Scenario], out: str | Path, *, random: int = 
             tasks.append(Task(index=len(tasks), run=name, source=str(sc.source), scenario=variant,
                               variant=k, seed=int(seed) if k else None, out_dir=str(runs / name),
                               solver=solver, timeout=float(timeout), plant=plant,
-                              weather=_weather_of(variant, k, plant, sc.environment), perception=perception))
+                              weather=_weather_of(variant, k, plant, sc.environment), perception=perception,
+                              realtime=bool(realtime)))
     return tasks
 
 
@@ -558,7 +560,7 @@ def run_one(task: Task) -> dict:
         out.mkdir(parents=True, exist_ok=True)
         _clear_run_dir(out)
         result = simulate(task.scenario, solver=task.solver, plant=task.plant, progress=check_clock,
-                          perception=task.perception)
+                          perception=task.perception, realtime=task.realtime)
         metrics = write_outputs(result, out)
         row = _base_row(task)
         row.update(_flatten_metrics(metrics))
@@ -884,7 +886,8 @@ class SuiteResult:
 def run_suite(scenarios: Sequence[Scenario], out: str | Path, *, errors: Sequence[tuple[str, str]] = (),
               random: int = 0, seed: int = 0, workers: int | None = None, client=None,
               solver: str | Solver = "panoc", timeout: float = DEFAULT_TIMEOUT_S,
-              progress: bool = False, plant: str = "kinematic", perception: str | None = None) -> SuiteResult:
+              progress: bool = False, plant: str = "kinematic", perception: str | None = None,
+              realtime: bool = False) -> SuiteResult:
     """Run a suite and write its outputs into ``out``.
 
     ``errors`` (from :func:`collect`) become rows with status ``"error"`` after the runs.
@@ -893,7 +896,7 @@ def run_suite(scenarios: Sequence[Scenario], out: str | Path, *, errors: Sequenc
     """
     t0 = time.perf_counter()
     tasks = make_tasks(scenarios, out, random=random, seed=seed, solver=solver, timeout=timeout,
-                       plant=plant, perception=perception)
+                       plant=plant, perception=perception, realtime=realtime)
     rows = run_tasks(tasks, workers=workers, client=client, progress=progress)
     rows += [error_row(src, msg) for src, msg in errors]
     summary = summarize(rows)
