@@ -313,10 +313,6 @@ def test_suite_runs_take_the_perception(tmp_path):
 
 # -- the map from the lidar ------------------------------------------------------------------
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known regression after the capped hinges (issue 23 item 1) met the sensed obstacle: the boat "
-    "stalls at 0.65 m from the pier's corner, squeezed between it and the sensed dinghy's padding, "
-    "and ends stuck (it docked with the old hinge products); see the closing note"))
 def test_the_lidar_finds_an_uncharted_dinghy_and_the_route_goes_round_it(tmp_path):
     from shapely.geometry import LineString, Polygon
 
@@ -327,8 +323,11 @@ def test_the_lidar_finds_an_uncharted_dinghy_and_the_route_goes_round_it(tmp_pat
     sc = dinghy_scenario()
     r = simulate(sc, perception="fused")
     assert r.docked
-    sensed = [e for e in r.events if e["event"] == "sensed_obstacle"]
+    found = [e for e in r.events if e["event"] == "sensed_obstacle"]
+    sensed = [e for e in found if " grown: " not in e["detail"]]
     assert len(sensed) == 1 and sensed[0]["t"] <= 10.0  # found within 10 s of the start
+    # seen from elsewhere as the boat goes round it, it grows (the lidar saw its near faces first)
+    assert all(e["detail"].startswith("sensed-1 grown: ") for e in found if e not in sensed)
     k = int(round(sensed[0]["t"] / r.dt))
     dinghy = Polygon(sc.harbor.obstacles[-1])
     assert dinghy.distance(geometry.hull_polygon(r.eta[k], sc.vessel.length, sc.vessel.beam)) <= 100.0

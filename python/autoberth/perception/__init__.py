@@ -51,6 +51,9 @@ MAP_CLEAR = 15.0  # m from every AIS track (a vessel's own duplicate track is no
 MAP_MATCH = 3.0  # m between a lidar cluster and the track it belongs to
 MAP_SCANS = 3  # lidar scans of a track needed, and kept, for its rectangle
 MAP_MIN_SIDE = 0.5  # m
+#: m a sensed obstacle must grow by, seen from elsewhere, before the chart takes the larger
+#: one (the lidar sees the near faces only; noise alone must not re-plan every scan)
+MAP_GROW = 0.3
 MOVING_SPEED = 0.5  # m/s: a track this fast has a course for its ellipse
 
 
@@ -96,6 +99,9 @@ class Perceiver:
         self.events: list[dict] = []  # {"t", "event": "sensed_obstacle", "detail"}
         self._chart_of: tuple = (None, -1, None)  # (the true harbor, len(sensed), its chart)
         self._points: dict[int, list[np.ndarray]] = {}  # track id -> its lidar clusters' points
+        self._sensed_points: list[np.ndarray] = []  # per sensed obstacle, every return of it
+        self._version = 0  # counts the changes of the sensed obstacles (the chart's cache key)
+        self._lidar_water: tuple = (None, -1, None)  # (harbor, version, the lidar's water mask)
 
     def _water_mask(self, harbor):
         if self._water_for is not harbor:
@@ -115,15 +121,52 @@ class Perceiver:
         changes); ``harbor`` itself when there is nothing to take out or add."""
         if not self.uncharted and not self.sensed:
             return harbor
-        if self._chart_of[0] is harbor and self._chart_of[1] == len(self.sensed):
+        if self._chart_of[0] is harbor and self._chart_of[1] == self._version:
             return self._chart_of[2]
         names = harbor.obstacle_names or (None,) * len(harbor.obstacles)
         keep = [(n, o) for n, o in zip(names, harbor.obstacles) if n is None or n not in self.uncharted]
         keep += [(f"sensed-{i + 1}", tuple((float(x), float(y)) for x, y in poly))
                  for i, poly in enumerate(self.sensed)]
         chart = replace(harbor, obstacles=tuple(o for _, o in keep), obstacle_names=tuple(n for n, _ in keep))
-        self._chart_of = (harbor, len(self.sensed), chart)
+        self._chart_of = (harbor, self._version, chart)
         return chart
+
+    def _lidar_mask(self, harbor):
+        """The water the lidar's clusters are looked for in: the chart's, with the sensed
+        obstacles and their surroundings given back (their returns refine them)."""
+        if self._lidar_water[0] is harbor and self._lidar_water[1] == self._version:
+            return self._lidar_water[2]
+        water = self._water_mask(self.chart(harbor))
+        if self.sensed:
+            seen = shapely.union_all([ShapelyPolygon(p).buffer(CHART_MASK + MAP_MATCH) for p in self.sensed])
+            bare = ShapelyPolygon(harbor.boundary).difference(shapely.union_all(
+                [ShapelyPolygon(o) for n, o in zip(harbor.obstacle_names or (None,) * len(harbor.obstacles),
+                                                   harbor.obstacles) if n is None or n not in self.uncharted]))
+            water = water.union(seen.intersection(bare.buffer(-CHART_MASK)))
+            shapely.prepare(water)
+        self._lidar_water = (harbor, self._version, water)
+        return water
+
+    def _refine(self, t: float, clusters) -> list:
+        """The lidar clusters that belong to no sensed obstacle; those that do (within
+        ``MAP_MATCH`` of it) add their returns to it, and it grows to the rectangle of all of
+        them once that reaches ``MAP_GROW`` m beyond it (a ``sensed_obstacle`` event)."""
+        rest = []
+        for centre, sigma, pts in clusters:
+            near = [i for i, p in enumerate(self.sensed)
+                    if ShapelyPolygon(p).distance(shapely.MultiPoint(pts)) <= MAP_MATCH]
+            if not near:
+                rest.append((centre, sigma, pts))
+                continue
+            i = near[0]
+            self._sensed_points[i] = _hull_points(np.vstack([self._sensed_points[i], pts]))
+            grown = _rectangle(self._sensed_points[i])
+            if not ShapelyPolygon(self.sensed[i]).buffer(MAP_GROW).covers(ShapelyPolygon(grown)):
+                self.sensed[i] = grown
+                self._version += 1
+                self.events.append({"t": float(t), "event": "sensed_obstacle",
+                                    "detail": f"sensed-{i + 1} grown: {_describe(grown)}, from the lidar"})
+        return rest
 
     def observe(self, t: float, own_eta, traffic: tuple[Traffic, ...], harbor) -> tuple[Traffic, ...]:
         """The traffic the controller sees at ``t``: the sensors of this step against the true
@@ -157,7 +200,7 @@ class Perceiver:
         if self.lidar is not None and self.lidar.due(t):
             scan = self.lidar.scan(t, own, traffic, harbor)
             self.counts["lidar_scans"] += 1
-            clusters = lidar_clusters(scan.points(), water, with_points=True)
+            clusters = self._refine(t, lidar_clusters(scan.points(), self._lidar_mask(harbor), with_points=True))
             for centre, sigma, _pts in clusters:
                 self.counts["lidar_clusters"] += 1
                 dets.append(tk.lidar_detection(t, centre, sigma))
@@ -192,14 +235,13 @@ class Perceiver:
                     and all(math.dist(a.position, tr.position) > MAP_CLEAR for a in ais)):
                 poly = _rectangle(np.vstack(pts))
                 self.sensed.append(poly)
+                self._sensed_points.append(_hull_points(np.vstack(pts)))
+                self._version += 1
                 self.tracker.drop(tr.id)
                 self._points.pop(tr.id, None)
-                w = float(np.hypot(*(poly[1] - poly[0])))
-                h = float(np.hypot(*(poly[2] - poly[1])))
-                c = poly.mean(axis=0)
                 self.events.append({"t": float(t), "event": "sensed_obstacle",
-                                    "detail": f"sensed-{len(self.sensed)}: {w:.1f} m x {h:.1f} m at "
-                                              f"({c[0]:.1f}, {c[1]:.1f}), from the lidar (track {tr.id})"})
+                                    "detail": f"sensed-{len(self.sensed)}: {_describe(poly)}, from the lidar "
+                                              f"(track {tr.id})"})
                 continue
             out.append(tr)
         return out
@@ -232,6 +274,20 @@ class Perceiver:
         out["tracks_started"] = self.tracker._count
         out["tracks_dropped"] = self.tracker.deleted
         return out
+
+
+def _hull_points(points: np.ndarray) -> np.ndarray:
+    """The vertices of the convex hull of ``points`` (the same rectangle, and few points to keep)."""
+    hull = shapely.MultiPoint(points).convex_hull
+    coords = hull.exterior.coords[:-1] if hull.geom_type == "Polygon" else hull.coords
+    return np.asarray(coords, float).reshape(-1, 2)
+
+
+def _describe(poly: np.ndarray) -> str:
+    """'1.6 m x 3.0 m at (34.3, 17.7)' for a sensed rectangle."""
+    w, h = float(np.hypot(*(poly[1] - poly[0]))), float(np.hypot(*(poly[2] - poly[1])))
+    c = poly.mean(axis=0)
+    return f"{w:.1f} m x {h:.1f} m at ({c[0]:.1f}, {c[1]:.1f})"
 
 
 def _rectangle(points: np.ndarray) -> np.ndarray:

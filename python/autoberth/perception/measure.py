@@ -63,7 +63,7 @@ def measure(path: str, only: tuple[str, ...] = ()) -> list[dict]:
     return rows
 
 
-DINGHY = ((33.5, 20.8), (36.5, 20.8), (36.5, 22.2), (33.5, 22.2))  # 3 m x 1.4 m, on small.toml's first leg
+DINGHY = ((33.5, 17.5), (36.5, 17.5), (36.5, 18.9), (33.5, 18.9))  # 3 m x 1.4 m, on small.toml's first leg
 
 
 def dinghy_scenario() -> Scenario:
