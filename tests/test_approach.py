@@ -213,18 +213,31 @@ SLIP_START = {
 }
 
 
+def test_a_start_deep_in_a_slip_leaves_astern_along_its_axis():
+    sc = parse_scenario(SLIP_START, "t.toml")
+    plan = plan_approach(sc, sc.harbor, route_maps(sc.harbor, sc.vessel), sc.start)
+    first = plan.path[1] - plan.path[0]
+    assert np.allclose(plan.path[0], sc.start[:2]) and float(np.hypot(*first)) > 6.7
+    assert abs(first[0]) < 1e-6 and first[1] < 0  # straight out astern (the bow points north)
+
+
 @pytest.mark.parametrize("approach", ["auto", "bow", "stern"])
 def test_a_start_no_route_can_leave_is_refused_as_the_start(approach):
     """Whatever the kinds asked for, the refusal is about the start (not "no ... approach into
-    the berth"), quotes the exact padding's limit and names the nearest obstacles by name."""
-    sc = parse_scenario({**SLIP_START, "goal": {**SLIP_START["goal"], "approach": approach}}, "t.toml")
+    the berth"), quotes the exact padding's limit and names the nearest obstacles by name: the
+    slip of SLIP_START with a boat moored across its mouth, 1 m off the stern."""
+    across = {"name": "boat-across", "vertices": [[71, 45.5], [79, 45.5], [79, 47], [71, 47]]}
+    raw = {**SLIP_START, "harbor": {**SLIP_START["harbor"], "obstacles": [*SLIP_START["harbor"]["obstacles"], across]},
+           "goal": {**SLIP_START["goal"], "approach": approach}}
+    sc = parse_scenario(raw, "t.toml")
     with pytest.raises(autoberth.PlanningError) as info:
         plan_approach(sc, sc.harbor, route_maps(sc.harbor, sc.vessel), sc.start)
     msg, exc = str(info.value), info.value
     assert exc.about == "start" and exc.obstacles == (1, 2)
     assert msg.startswith("the start (75, 54.25, 90°) is ") and "approach into the berth" not in msg
     assert "more than the 6.7 m allowed" in msg
-    assert msg.endswith("the nearest obstacles are 1 (boat-w1) and 2 (boat-e1), 1.00 m from the hull at the start")
+    assert msg.endswith("the nearest obstacles are 1 (boat-w1), 2 (boat-e1) and 3 (boat-across), "
+                        "1.00 m from the hull at the start")
 
 
 def test_a_berth_refusal_without_a_named_obstacle_names_the_nearest():
@@ -345,3 +358,34 @@ def approach_checker(scenario):
 
 def _hd(d) -> float:
     return math.atan2(d[1], d[0])
+
+
+def test_a_start_stern_to_between_long_boats_leaves_along_its_axis_and_a_blocked_one_is_refused():
+    from autoberth.planning import planner
+    from autoberth.planning.approach import way_out
+
+    # med-stern-to's row with longer boats (18 m): the berth is the start, the goal out in the harbor
+    raw = __import__("tomllib").loads((SCENARIOS / "berths" / "med-stern-to.toml").read_text())
+    shift = {"boat-w1": 0.5, "boat-e1": -0.5}  # 1.0 m to each side of the hull (x 73.05..76.95)
+    for o in raw["harbor"]["obstacles"]:
+        if o["name"].startswith("boat-"):
+            o["vertices"] = [[x + shift.get(o["name"], 0.0), 51.0 if y == 57 else y] for x, y in o["vertices"]]
+    raw["start"]["pose"] = list(raw["goal"]["pose"])  # stern 1 m off the quay
+    raw["goal"] = {"pose": [40.0, 20.0, 180.0], "approach": "auto", "time_limit": 600}
+    sc = parse_scenario(raw, "med-long.toml")
+    pmap = planner.padded_map(sc.harbor, sc.vessel)
+    start = np.asarray(sc.start, float)
+    gap = float(np.hypot(*(planner.snap_point(pmap, start) - start[:2])))
+    assert gap > 2 * pmap.padding  # farther than the planner's own snap allows
+    with pytest.raises(planner.PlanningError, match="from free water"):
+        planner.check_start(pmap, start[:2], sc.goal.pose[:2])
+    assert way_out(sc, sc.harbor, pmap, start) == pytest.approx(gap, abs=1e-5)
+    plan = _plan(sc)
+    assert np.allclose(plan.path[0], start[:2])
+    out = plan.path[1] - plan.path[0]  # the first leg runs out along the hull's axis
+    assert abs(math.sin(math.atan2(out[1], out[0]) - start[2])) < 0.1
+    # a boat moored across the mouth of the slot: no straight way out, the planner's limit again
+    blocked = replace(sc, harbor=replace(sc.harbor, obstacles=sc.harbor.obstacles + (
+        ((72.0, 48.0), (78.0, 48.0), (78.0, 49.0), (72.0, 49.0)),),
+        obstacle_names=sc.harbor.obstacle_names + ("dinghy",)))  # moored across the way out
+    assert way_out(blocked, blocked.harbor, planner.padded_map(blocked.harbor, blocked.vessel), start) is None

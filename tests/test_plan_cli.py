@@ -26,15 +26,18 @@ _BOATS = """\
 """
 
 
-def _slip(start, goal) -> str:
+def _slip(start, goal, extra: str = "") -> str:
     """A slip of beam + 2 m (1.0 m to the boat each side), bow 1 m off the pier, between
-    rectangular boats moored bow-to."""
+    rectangular boats moored bow-to (``extra``: more obstacle lines)."""
     return (f'name = "slip-1m"\n[harbor]\nboundary = [[0, 0], [150, 0], [150, 90], [0, 90]]\n'
-            f"obstacles = [\n{_BOATS}]\n[start]\npose = {start}\n[goal]\npose = {goal}\ntime_limit = 400.0\n")
+            f"obstacles = [\n{_BOATS}{extra}]\n[start]\npose = {start}\n[goal]\npose = {goal}\ntime_limit = 400.0\n")
 
 
 INTO_SLIP = _slip([20.0, 15.0, 0.0], [75.0, 54.75, 90.0])  # the 1.0 m slip that plan used to refuse
 OUT_OF_SLIP = _slip([75.0, 54.75, 90.0], [40.0, 20.0, 0.0])  # a start deep in it
+# the same with a boat moored across the slip's mouth, 1.0 m off the stern: no way out
+ACROSS = '  { name = "boat-across", vertices = [[71, 46], [79, 46], [79, 47.5], [71, 47.5]] },\n'
+BLOCKED_SLIP = _slip([75.0, 54.75, 90.0], [40.0, 20.0, 0.0], ACROSS)
 
 
 def _run(argv, capsys):
@@ -114,18 +117,30 @@ def test_plan_help_explains_the_output_and_that_it_plans_as_dock(capsys):
         assert word in text, word
 
 
-def test_a_start_deep_in_a_slip_is_refused_by_plan_and_dock_alike(tmp_path, capsys):
+def test_a_start_deep_in_a_slip_leaves_along_its_axis_in_plan_as_in_dock(tmp_path, capsys):
     f = tmp_path / "leave.toml"
     f.write_text(OUT_OF_SLIP)
+    rc, out, err = _run(["plan", str(f)], capsys)
+    assert rc == 0 and not err
+    rows = [ln.split() for ln in out.splitlines() if ln.split() and ln.split()[0].isdigit()]
+    (x0, y0), (x1, y1) = [(float(r[1]), float(r[2])) for r in rows[:2]]
+    assert (x0, y0) == (75.0, 54.75) and x1 == pytest.approx(75.0, abs=0.01) and y1 < y0 - 6.7  # astern, out
+    assert np.allclose(autoberth.plan(autoberth.load_scenario(f))[1], [x1, y1], atol=0.01)
+
+
+def test_a_start_deep_in_a_blocked_slip_is_refused_by_plan_and_dock_alike(tmp_path, capsys):
+    f = tmp_path / "leave.toml"
+    f.write_text(BLOCKED_SLIP)
     rc_plan, out, plan_err = _run(["plan", str(f)], capsys)
     rc_dock, _, dock_err = _run(["dock", str(f), "--out", str(tmp_path / "out")], capsys)
     assert rc_plan == rc_dock == cli.EXIT_BAD_INPUT and not out
     assert plan_err == dock_err and len(plan_err.splitlines()) == 1 and "Traceback" not in plan_err
     line = plan_err.strip()
-    assert line.startswith(f"autoberth: {f}: the start (75, 54.75, 90°) is 9.2 m from free water")
+    assert line.startswith(f"autoberth: {f}: the start (75, 54.75, 90°) is 11.8 m from free water")
     assert "no approach into the berth" not in line
     assert "more than the 6.7 m allowed" in line  # the exact padding's limit (2 x 3.35 m)
-    assert "the nearest obstacles are 0 (pier), 2 (boat-w1) and 3 (boat-e1), 1.00 m from the hull" in line
+    assert ("the nearest obstacles are 0 (pier), 2 (boat-w1), 3 (boat-e1) and 5 (boat-across), "
+            "1.00 m from the hull") in line
     with pytest.raises(PlanningError) as info:
         autoberth.plan(autoberth.load_scenario(f))
     assert info.value.about == "start" and line.endswith(str(info.value))
@@ -137,13 +152,14 @@ def test_a_start_refusal_names_the_obstacle_by_index_without_names():
         "harbor": {"boundary": [[0, 0], [150, 0], [150, 90], [0, 90]],
                    "obstacles": [[[30, 62], [120, 62], [120, 65], [30, 65]],
                                  [[68.05, 49], [72.05, 49], [72.05, 61], [68.05, 61]],
-                                 [[78.45, 49], [82.45, 49], [82.45, 61], [78.45, 61]]]},
+                                 [[78.45, 49], [82.45, 49], [82.45, 61], [78.45, 61]],
+                                 [[71, 45.5], [79, 45.5], [79, 47.0], [71, 47.0]]]},  # across the mouth
         "start": {"pose": [75.0, 54.25, 90.0]}, "goal": {"pose": [40.0, 20.0, 0.0]}}, "t.toml")
     with pytest.raises(PlanningError) as info:
         autoberth.plan(sc)
     msg = str(info.value)
     assert msg.startswith("the start (75, 54.25, 90°) is ") and info.value.about == "start"
-    assert msg.endswith("the nearest obstacle is 1, 1.00 m from the hull at the start")
+    assert msg.endswith("the nearest obstacles are 1 and 3, 1.00 m from the hull at the start")
 
 
 def test_a_berth_refusal_says_the_berth_and_the_obstacle(tmp_path, capsys):

@@ -204,6 +204,7 @@ obstacles = [
   { name = "boat-w2", vertices = [[62.55, 49], [66.55, 49], [66.55, 61], [62.55, 61]] },
   { name = "boat-w1", vertices = [[68.05, 49], [72.05, 49], [72.05, 61], [68.05, 61]] },
   { name = "boat-e1", vertices = [[77.95, 49], [81.95, 49], [81.95, 61], [77.95, 61]] },
+  { name = "boat-across", vertices = [[71, 46], [79, 46], [79, 47.5], [71, 47.5]] },
 ]
 [start]
 pose = [75.0, 54.75, 90.0]
@@ -211,9 +212,9 @@ pose = [75.0, 54.75, 90.0]
 pose = [40.0, 20.0, 0.0]
 """
 SLIP_START_MESSAGE = (
-    "the start (75, 54.75, 90°) is 9.2 m from free water (in the padding of obstacles 2 (boat-w1) "
-    "and 3 (boat-e1)), more than the 6.7 m allowed; the nearest obstacles are 0 (pier), 2 (boat-w1) "
-    "and 3 (boat-e1), 1.00 m from the hull at the start")
+    "the start (75, 54.75, 90°) is 10.4 m from free water (in the padding of obstacles 2 (boat-w1) "
+    "and 3 (boat-e1)), more than the 6.7 m allowed; the nearest obstacles are 0 (pier), 2 (boat-w1), "
+    "3 (boat-e1) and 4 (boat-across), 1.00 m from the hull at the start")
 # A berth in water that a pier and a quay close off from the start.
 TOML_ENCLOSED = """name = "t"
 [harbor]

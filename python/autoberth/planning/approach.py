@@ -112,17 +112,18 @@ class ApproachPlan:
     astern_turn: float = 0.0  # rad, signed turn there (+ to port)
 
 
-def berth_requirements(scenario: Scenario, harbor: Harbor, buffer: float = 0.0
+def berth_requirements(scenario: Scenario, harbor: Harbor, buffer: float = 0.0, pose=None
                        ) -> tuple[np.ndarray, float]:
     """The clearance the hull must keep: per obstacle, and to the boundary.
 
     ``safety_margin`` (plus ``buffer``) everywhere, except where the berth pose itself is
     closer: there, what the berth leaves, less 2 cm (the berth's own pier, the neighbours of a
     slip). With ``buffer = 0`` this is the rule runs are measured by; the approach is planned
-    with ``HULL_BUFFER``.
+    with ``HULL_BUFFER``. ``pose``: another pose whose own clearances count so (the start, for
+    the way out of a berth); default the berth's.
     """
     v, m = scenario.vessel, harbor.safety_margin + buffer
-    hull = geometry.hull_polygon(scenario.goal.pose, v.length, v.beam)
+    hull = geometry.hull_polygon(scenario.goal.pose if pose is None else pose, v.length, v.beam)
     own = geometry.obstacle_clearances(hull, harbor) if harbor.obstacles else np.zeros(0)
     req = np.minimum(m, np.maximum(own - _OWN_SLACK, 0.0))
     inside = geometry.boundary_clearance(hull, harbor.boundary)
@@ -132,11 +133,11 @@ def berth_requirements(scenario: Scenario, harbor: Harbor, buffer: float = 0.0
 class _Checker:
     """Real-hull clearance tests against one harbor."""
 
-    def __init__(self, scenario: Scenario, harbor: Harbor, buffer: float = HULL_BUFFER):
+    def __init__(self, scenario: Scenario, harbor: Harbor, buffer: float = HULL_BUFFER, pose=None):
         self.v = scenario.vessel
         self.obstacles = [ShapelyPolygon(o) for o in harbor.obstacles]
         shapely.prepare(self.obstacles)
-        self.req, self.req_boundary = berth_requirements(scenario, harbor, buffer)
+        self.req, self.req_boundary = berth_requirements(scenario, harbor, buffer, pose)
         self.inside = ShapelyPolygon(harbor.boundary).buffer(-self.req_boundary, join_style="mitre")
         shapely.prepare(self.inside)
 
@@ -165,8 +166,29 @@ class _Checker:
 
 
 @lru_cache(maxsize=32)
-def _checker(scenario: Scenario, harbor: Harbor, buffer: float = HULL_BUFFER) -> _Checker:
-    return _Checker(scenario, harbor, buffer)
+def _checker(scenario: Scenario, harbor: Harbor, buffer: float = HULL_BUFFER, pose=None) -> _Checker:
+    return _Checker(scenario, harbor, buffer, pose)
+
+
+def way_out(scenario: Scenario, harbor: Harbor, pmap, start) -> float | None:
+    """m a start deep in the planner's padding may be snapped to free water when the hull has
+    a straight way out there, or None (the planner's default, twice the padding).
+
+    A boat moored stern-to between long neighbours, or deep in a slip, is farther from the
+    padded free water than any snap the planner allows; the way out is the straight line to
+    the nearest free water. It counts when the hull sweeping it at the start heading (ahead
+    or astern: the same footprint) keeps the margin, with what the start pose itself leaves
+    its neighbours (less 2 cm) as the berth's does for the way in."""
+    start = np.asarray(start, float)
+    if not pmap.components or pmap.free.covers(Point(start[:2])):
+        return None
+    q = planner.snap_point(pmap, start)
+    gap = float(np.hypot(*(q - start[:2])))
+    if gap <= 2.0 * pmap.padding:
+        return None
+    check = _checker(scenario, harbor, HULL_BUFFER, (float(start[0]), float(start[1]), float(start[2])))
+    sweep = shapely.convex_hull(shapely.union(check.hull(start), check.hull((q[0], q[1], start[2]))))
+    return gap + 1e-6 if check.clear(sweep) is None else None
 
 
 def _wrap(a: float) -> float:
@@ -241,7 +263,7 @@ def plan_approach(scenario: Scenario, harbor: Harbor, pmap, start_eta,
                 return plan
     goal = np.asarray(scenario.goal.pose, float)
     start = np.asarray(start_eta, float)
-    problem = _start_problem(pmaps, start, goal)
+    problem = _start_problem(scenario, harbor, pmaps, start, goal)
     if problem is not None:  # no route leaves the start, whatever the berth
         raise planner.PlanningError(
             f"the start {_pose(start)} {problem.detail}; {_nearest(scenario, harbor, pmaps[-1], start, 'the start')}",
@@ -254,7 +276,8 @@ def plan_approach(scenario: Scenario, harbor: Harbor, pmap, start_eta,
     errors: list[planner.PlanningError] = []
     for m in reversed(pmaps):  # the exact map first: it leaves the most water
         try:
-            path = lead_ins(_checker(scenario, harbor), m, planner.plan_path(m, start[:2], goal[:2]))
+            path = lead_ins(_checker(scenario, harbor), m,
+                            planner.plan_path(m, start[:2], goal[:2], way_out(scenario, harbor, m, start)))
             break
         except planner.PlanningError as exc:
             errors.append(exc)
@@ -264,13 +287,13 @@ def plan_approach(scenario: Scenario, harbor: Harbor, pmap, start_eta,
                         path, _length(path), math.inf, tuple(rejected))
 
 
-def _start_problem(pmaps, start: np.ndarray, goal: np.ndarray) -> planner.PlanningError | None:
+def _start_problem(scenario, harbor, pmaps, start: np.ndarray, goal: np.ndarray) -> planner.PlanningError | None:
     """The exact map's refusal of the start when every map refuses it (no route can leave it,
     whatever the staging pose), else None."""
     errors = []
     for m in pmaps:
         try:
-            planner.check_start(m, start[:2], goal[:2])
+            planner.check_start(m, start[:2], goal[:2], way_out(scenario, harbor, m, start))
         except planner.PlanningError as exc:
             if exc.about != "start":
                 return None
@@ -317,6 +340,7 @@ def _plan_in(scenario, harbor, pmap, start_eta, exclude, kinds, rejected,
         kinds = KINDS if scenario.goal.approach == "auto" else (scenario.goal.approach,)
     check = _checker(scenario, harbor, float(buffer))
     start = np.asarray(start_eta, float)
+    snap = way_out(scenario, harbor, pmap, start)
     best: ApproachPlan | None = None
     excluded = set(exclude)
     for kind, staging, travel, dist in _candidates(scenario, kinds):
@@ -330,7 +354,7 @@ def _plan_in(scenario, harbor, pmap, start_eta, exclude, kinds, rejected,
             rejected.append(f"{label}: leg too close to {why}")
             continue
         try:
-            path = planner.plan_path(pmap, start[:2], staging[:2])
+            path = planner.plan_path(pmap, start[:2], staging[:2], snap)
         except (planner.PlanningError, ValueError) as exc:
             rejected.append(f"{label}: {exc}")
             continue

@@ -30,7 +30,7 @@ from shapely.geometry.polygon import orient
 from .. import geometry
 from ..scenario import Harbor, Vessel
 
-__all__ = ["PlanningError", "PaddedMap", "check_start", "padded_map", "plan_path", "PathTracker"]
+__all__ = ["PlanningError", "PaddedMap", "check_start", "padded_map", "plan_path", "PathTracker", "snap_point"]
 
 # m: padded obstacles are grown and the padded boundary shrunk by this much more before the free
 # water is built, so that shapes which merely touch (a corner on an edge) overlap instead and are
@@ -333,6 +333,14 @@ def _free_water(boundary: np.ndarray, padded: list[np.ndarray]) -> Polygon | Mul
     if len(pieces) == 1:
         return pieces[0]
     return MultiPolygon(pieces)
+
+
+def snap_point(pmap: PaddedMap, p) -> np.ndarray:
+    """Where :func:`plan_path` snaps a start at ``p`` into the free water (the nearest piece)."""
+    p = np.asarray(p, float)[:2]
+    comps = pmap.components
+    piece = int(np.argmin([c.distance(Point(p)) for c in comps]))
+    return _snap_into(comps[piece], p)
 
 
 def _snap_into(comp: Polygon, p: np.ndarray) -> np.ndarray:
