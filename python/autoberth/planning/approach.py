@@ -56,7 +56,7 @@ from ..scenario import Harbor, Scenario
 from . import planner
 
 __all__ = ["Approach", "ApproachPlan", "KINDS", "berth_requirements", "lead_ins", "plan_approach", "route_maps",
-           "turn_room"]
+           "turn_room", "way_out"]
 
 KINDS = ("bow", "stern", "side")
 #: body-frame direction of travel on the leg, per kind (side: set by which side the boat is on)
