@@ -144,7 +144,7 @@ def test_metrics_keys_and_types():
     assert m["scenario"] == "synthetic-straight"
     assert (m["solver"], m["plant"]) == ("panoc", "kinematic")
     assert type(m["docked"]) is bool and type(m["collision"]) is bool
-    assert set(m["solve_ms"]) == {"median", "p95", "max"}
+    assert set(m["solve_ms"]) == {"median", "p95", "max", "p99", "over_5ms"}  # the contract's three, and more
     assert type(m["solver_failures"]) is int and m["solver_failures"] == 1
     assert type(m["steps"]) is int and m["steps"] == 60
     assert m["fallbacks"] == {"shifted_plan": 1, "controlled_stop": 0}
@@ -162,6 +162,8 @@ def test_metric_values():
     assert m["solve_ms"]["median"] == pytest.approx(float(np.median(run.solve_ms)))
     assert m["solve_ms"]["p95"] == pytest.approx(float(np.percentile(run.solve_ms, 95)))
     assert m["solve_ms"]["max"] == pytest.approx(float(np.max(run.solve_ms)))
+    assert m["solve_ms"]["p99"] == pytest.approx(float(np.percentile(run.solve_ms, 99)))
+    assert m["solve_ms"]["over_5ms"] == int(np.sum(np.asarray(run.solve_ms) > 5.0))
     assert m["max_abs_nu"] == pytest.approx([1.0, 0.0, 0.0])
     # The conventional zero last row is not an applied stop, so the acceleration stays 0.
     assert m["max_abs_accel"] == pytest.approx([0.0, 0.0, 0.0])
@@ -238,7 +240,7 @@ def test_no_steps_gives_nulls_not_nan(tmp_path):
     assert len(run.solve_ms) == 0
     m = write_outputs(run, tmp_path)
     assert m["steps"] == 0
-    assert m["solve_ms"] == {"median": None, "p95": None, "max": None}
+    assert m["solve_ms"] == {"median": None, "p95": None, "p99": None, "max": None, "over_5ms": 0}
     assert m["path_length_m"] == 0.0
     _assert_plain(m)
     assert _strict_load(tmp_path / "metrics.json") == m

@@ -226,6 +226,7 @@ def test_the_rows_of_a_suite(local_suite):
     for key in ("final_position_error_m", "min_clearance_m", "steps", "reason", "replans"):
         assert small[key] == m[key]
     assert small["solve_ms_median"] == m["solve_ms"]["median"]
+    assert small["solve_ms_p99"] == m["solve_ms"]["p99"] and small["solve_ms_over_5ms"] == m["solve_ms"]["over_5ms"]
     assert small["fallbacks_controlled_stop"] == m["fallbacks"]["controlled_stop"]
     assert small["events_count"] == len(m["events"]) and "events" not in small
     assert small["max_abs_accel_u"] == m["max_abs_accel"][0]
@@ -337,6 +338,10 @@ def test_the_suite_files(local_suite):
     assert [row[0] for row in table[1:]] == [r["run"] for r in result.rows]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["runs"] == 8 and summary["success_rate"] == result.summary["success_rate"]
+    done = [r for r in result.rows if r.get("steps")]
+    over, steps = sum(r["solve_ms_over_5ms"] for r in done), sum(r["steps"] for r in done)
+    assert summary["solve_share_over_5ms"] == pytest.approx(over / steps)  # pooled over every solve
+    assert summary["solve_ms_p99_max"] == max(r["solve_ms_p99"] for r in done)
     assert {f["run"] for f in summary["failures"]} == {r["run"] for r in result.rows if r["status"] != "ok"}
     md = (out / "suite.md").read_text()
     assert len([ln for ln in md.splitlines() if ln.startswith("| ")]) == 1 + len(result.rows)

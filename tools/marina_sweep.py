@@ -38,7 +38,7 @@ from autoberth.suite import marinas
 CSV_COLUMNS = ("run", "seed", "kind", "berth", "approach", "status", "outcome", "time_to_dock_s",
                "final_position_error_m", "final_heading_error_deg", "min_clearance_m",
                "min_margin_clearance_m", "end_goal_distance_m", "end_nearest", "end_clearance_m",
-               "wall_s", "failure")
+               "transit_speed_ratio", "steps", "solve_ms_p99", "solve_ms_over_5ms", "wall_s", "failure")
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -147,6 +147,8 @@ def figures(rows: list[dict], tasks: list[S.Task], facts: dict[str, dict]) -> tu
                "final_heading_error_deg": row.get("final_heading_error_deg"),
                "min_clearance_m": row.get("min_clearance_m"),
                "min_margin_clearance_m": row.get("min_margin_clearance_m"),
+               "transit_speed_ratio": row.get("transit_speed_ratio"), "steps": row.get("steps"),
+               "solve_ms_p99": row.get("solve_ms_p99"), "solve_ms_over_5ms": row.get("solve_ms_over_5ms"),
                "wall_s": row.get("wall_s"), "failure": row.get("failure") or ""}
         if row.get("status") != "ok":
             rec.update(where_it_ended(task))
@@ -154,6 +156,7 @@ def figures(rows: list[dict], tasks: list[S.Task], facts: dict[str, dict]) -> tu
             rec["berth"] = f"from {f.get('start_berth')} to {f.get('berth')}"
         table.append(rec)
     docked = [r for r in table if r["status"] == "ok"]
+    timed = [r for r in table if r["solve_ms_over_5ms"] not in (None, "") and r["steps"]]
     times = [float(r["time_to_dock_s"]) for r in docked if r["time_to_dock_s"] is not None]
     by_kind: dict[str, dict] = defaultdict(lambda: {"runs": 0, "docked": 0, "outcomes": Counter(),
                                                      "times": []})
@@ -181,10 +184,21 @@ def figures(rows: list[dict], tasks: list[S.Task], facts: dict[str, dict]) -> tu
         "contacts": sum(1 for r in table if r["min_clearance_m"] is not None and float(r["min_clearance_m"]) <= 0),
         "margin_broken": sum(1 for r in table if r["min_margin_clearance_m"] is not None
                              and float(r["min_margin_clearance_m"]) < 0),
+        # issue 23's transit bar (mean speed on legs with 3 m of room over the limit) and
+        # solve-time bar (the pooled p99 <= 5 ms: at most 1 % of all solves above 5 ms)
+        "transit_speed_ratio_median": _median(r["transit_speed_ratio"] for r in table),
+        "solve_share_over_5ms": (sum(int(r["solve_ms_over_5ms"]) for r in timed) / sum(int(r["steps"]) for r in timed)
+                                 if timed else None),
+        "solve_ms_p99_median": _median(r["solve_ms_p99"] for r in table),
         "stuck_near_boat": sum(1 for r in table if r["outcome"] == "not docked: stuck"
                                and str(r.get("end_nearest", "")).startswith("boat-")),
     }
     return table, summary
+
+
+def _median(values) -> float | None:
+    got = [float(v) for v in values if v not in (None, "")]
+    return float(np.median(got)) if got else None
 
 
 def print_summary(summary: dict, wall: float) -> None:
@@ -200,6 +214,13 @@ def print_summary(summary: dict, wall: float) -> None:
     print("settled: " + ", ".join(f"{summary[f'settled_within_{m:g}m_{a:g}deg']} within {m:g} m and {a:g} deg"
                                   for m, a in SETTLED)
           + f"; {summary['contacts']} with contact, {summary['margin_broken']} under the margin")
+    ratio, share, p99 = (summary[k] for k in ("transit_speed_ratio_median", "solve_share_over_5ms",
+                                                "solve_ms_p99_median"))
+    if ratio is not None:
+        print(f"transit speed over the limit (legs with 3 m of room): median {ratio:.2f}")
+    if share is not None:
+        print(f"solves above 5 ms: {100 * share:.2f} % of all (the pooled p99 is under 5 ms if <= 1 %); "
+              f"median of per-run p99 {p99:.2f} ms")
     print("by kind:")
     for kind, k in summary["by_kind"].items():
         fails = ", ".join(f"{w} {c}" for w, c in k["outcomes"].items() if w != "docked") or "-"

@@ -161,16 +161,30 @@ def _polyline_length(xy) -> float:
     return float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
 
 
+#: ms: the bar a solve's time is judged by (the real-time cap, ``PanocSettings.REALTIME_CAP_MS``,
+#: plus its overrun). ``solve_ms.over_5ms`` counts the steps above it: a sweep's pooled p99 is
+#: under the bar exactly when their sum is at most 1 % of its steps.
+SOLVE_BAR_MS = 5.0
+
+
 def _solve_stats(solve_ms) -> dict:
     s = np.asarray(solve_ms, dtype=float).ravel()
     s = s[np.isfinite(s)]
     if s.size == 0:
-        return {"median": None, "p95": None, "max": None}
+        return {"median": None, "p95": None, "p99": None, "max": None}
     return {
         "median": _num(np.median(s)),
         "p95": _num(np.percentile(s, 95)),
+        "p99": _num(np.percentile(s, 99)),
         "max": _num(np.max(s)),
     }
+
+
+def _solve_times(solve_ms) -> dict:
+    """:func:`_solve_stats` of the solve times, and ``over_5ms``: how many exceed
+    :data:`SOLVE_BAR_MS`."""
+    s = np.asarray(solve_ms, dtype=float).ravel()
+    return {**_solve_stats(s), "over_5ms": int(np.sum(s[np.isfinite(s)] > SOLVE_BAR_MS))}
 
 
 def _max_abs_accel(t: np.ndarray, nu: np.ndarray) -> list[float | None]:
@@ -257,7 +271,7 @@ def compute_metrics(run: RunResult, clearances: tuple[np.ndarray, np.ndarray] | 
         "time_to_dock_s": _num(t[-1]) if docked and len(t) else None,
         "min_clearance_m": min_clear,
         "path_length_m": _polyline_length(eta[:, :2]),
-        "solve_ms": _solve_stats(run.solve_ms),
+        "solve_ms": _solve_times(run.solve_ms),
         "solver_failures": int(run.solver_failures),
         "steps": int(len(run.solve_ms)),
         "solver_iterations": _solve_stats(getattr(run, "solver_iterations", ())),

@@ -169,6 +169,7 @@ COLUMNS = (
     "replans", *(f"time_in_mode_s_{m}" for m in _MODES), "time_held_s", "events_count",
     "top_speed_mps", "speed_limit_mps", "transit_speed_mps", "transit_speed_ratio", "transit_time_s",
     "min_margin_clearance_m", "min_clearance_swept_m", "settle_started_s", "settle_held_s",
+    "solve_ms_p99", "solve_ms_over_5ms", "solver_iterations_p99",
     # traffic (metrics.json's traffic keys; the encounter columns are the closest encounter's)
     "traffic_margin_m", "min_traffic_clearance_m", "traffic_margin_held", "traffic_margin_broken",
     "channel_transit_s", "starboard_share", "encounters_count", *ENCOUNTER_COLUMNS,
@@ -179,7 +180,8 @@ COLUMNS = (
 )
 
 #: Columns that depend on the machine's clock: left out when two runs of a suite are compared.
-TIMING_COLUMNS = frozenset({"wall_s", "solve_ms_median", "solve_ms_p95", "solve_ms_max"})
+TIMING_COLUMNS = frozenset({"wall_s", "solve_ms_median", "solve_ms_p95", "solve_ms_max", "solve_ms_p99",
+                            "solve_ms_over_5ms"})
 
 
 class SuiteError(ValueError):
@@ -778,6 +780,15 @@ def _stat(x: np.ndarray, how: str) -> float | None:
     return float(value)
 
 
+def _share_over(done: Sequence[dict]) -> float | None:
+    """Of the solves of the completed runs, the share above ``metrics.SOLVE_BAR_MS``."""
+    over = steps = 0
+    for r in done:
+        if r.get("solve_ms_over_5ms") is not None and r.get("steps"):
+            over, steps = over + int(r["solve_ms_over_5ms"]), steps + int(r["steps"])
+    return over / steps if steps else None
+
+
 def summarize(rows: Sequence[dict]) -> dict:
     """The suite's summary figures over its runs (rows with status ``"error"`` are files that
     did not load: counted, not runs). Distributions are over the runs that completed; the
@@ -811,6 +822,10 @@ def summarize(rows: Sequence[dict]) -> dict:
         "yaw_accel_max_rads2_max": _stat(_values(done, "yaw_accel_max_rads2"), "max"),
         "solve_ms_median_median": _stat(_values(done, "solve_ms_median"), "median"),
         "solve_ms_p95_max": _stat(_values(done, "solve_ms_p95"), "max"),
+        "solve_ms_p99_max": _stat(_values(done, "solve_ms_p99"), "max"),
+        # the share of every solve of the suite above SOLVE_BAR_MS: the pooled p99 is under it
+        # exactly when this is at most 0.01
+        "solve_share_over_5ms": _share_over(done),
         "score_mean": _stat(_values(runs, "score"), "mean"),
     }
     return s

@@ -43,6 +43,8 @@ SUMMARY_LABELS = (
     ("yaw_accel_max_rads2_max", "yaw acceleration, max (rad/s²)"),
     ("solve_ms_median_median", "solve time, median of per-run medians (ms)"),
     ("solve_ms_p95_max", "solve time, max of per-run p95 (ms)"),
+    ("solve_ms_p99_max", "solve time, max of per-run p99 (ms)"),
+    ("solve_share_over_5ms", "share of all solves above 5 ms (the pooled p99 is under 5 ms if ≤ 0.01)"),
     ("score_mean", "mean score (0-100)"),
 )
 
