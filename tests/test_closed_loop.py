@@ -7,6 +7,7 @@ import pytest
 
 from autoberth.api import simulate
 from autoberth.control.mpc import Controller, MpcConfig
+from autoberth.control.rules import braking
 from autoberth.control.supervisor import Mode, Route, Supervisor
 from autoberth.control.targets import remaining
 from autoberth.outputs.metrics import compute_metrics
@@ -215,9 +216,10 @@ def test_a_stern_first_berth_stages_then_backs_in():
 
 
 def test_a_lagging_boat_closes_on_an_obstacle_slowly_and_runs_along_it_faster(small, supervisor):
-    """``slow_zone_along`` (the dynamic plant's settings): in transit and on the legs the slow
-    zone bounds the speed towards an obstacle, the gentler zone the whole speed; turning (the
-    staging turn, a turn back) and without it, the slow zone bounds every motion."""
+    """``slow_zone_along``: in transit and on the legs the slow zone bounds the speed towards
+    an obstacle, the gentler zone the whole speed; turning (the staging turn, a turn back) and
+    without it (None), the slow zone bounds every motion. The kinematic plant's default has
+    one too: it passes a pier faster than it may close on it."""
     from autoberth.planning import planner
 
     config = MpcConfig(slow_zone=(2.0, 0.25, 0.05), slow_zone_along=(1.5, 0.5, 0.1))
@@ -236,8 +238,13 @@ def test_a_lagging_boat_closes_on_an_obstacle_slowly_and_runs_along_it_faster(sm
     assert cap(lagging, facing, ahead) == pytest.approx(0.25)  # towards it: the slow zone
     assert cap(lagging, beside, np.zeros(3)) == pytest.approx(0.25)  # at rest: every way is towards it
     assert cap(lagging, beside, np.array([0.0, -0.3, 0.0])) == pytest.approx(0.25)  # crabbing towards it
+    whole = Supervisor(small, MpcConfig(slow_zone_along=None), Route.from_path(path, small))
     for eta, nu in ((beside, ahead), (facing, ahead), (beside, np.zeros(3))):
-        assert cap(supervisor, eta, nu) == pytest.approx(0.5)  # the kinematic plant's: every motion alike
+        assert cap(whole, eta, nu) == pytest.approx(0.5)  # without it: every motion alike
+    along = MpcConfig().slow_zone_along
+    assert braking(along, 1.0) > braking(MpcConfig().slow_zone, 1.0)
+    assert cap(supervisor, beside, ahead) == pytest.approx(braking(along, 1.0))  # the default: along it faster
+    assert cap(supervisor, facing, ahead) == pytest.approx(0.5)  # than towards it
     assert lagging.mode == "transit"
     turning = Supervisor(small, config, Route.from_path(path, small))
     h = turning.route.tracker.heading_at(0.0)

@@ -330,7 +330,8 @@ def test_the_mpc_settings_for_the_plant_are_derived_from_the_vessel_model():
     assert slow.full_weights()["acc_r"] > w["acc_r"] and slow.yaw_rate_max < cfg.yaw_rate_max
     # a boat that lags its commands slows sooner near obstacles and at the berth
     assert cfg.slow_zone == (base.slow_zone[0] + 0.5, base.slow_zone[1] / 2, base.slow_zone[2] / 2)
-    assert cfg.slow_zone_along == base.slow_zone and base.slow_zone_along is None  # along them, as fast as before
+    # along them no faster than the kinematic slow zone allows: it drifts off its line as it passes
+    assert base.slow_zone_along is not None and cfg.slow_zone_along == base.slow_zone
     assert cfg.give_way and not base.give_way  # it stops for crossing traffic rather than race it
     assert cfg.berthing == (base.berthing[0] / 2, base.berthing[1] / 2)
     assert cfg.approach_buffer == PLANT_APPROACH_BUFFER > base.approach_buffer

@@ -59,12 +59,13 @@ class MpcConfig:
     # Speed caps (control.rules.SpeedCaps): a slow zone (clearance d0 m, v0 m/s there, braking at
     # a m/s^2 beyond) and a berthing speed (v0 m/s at the berth, braking at a m/s^2).
     slow_zone: tuple[float, float, float] = (1.5, 0.5, 0.1)
-    # None: the slow zone bounds the whole speed. Else, in transit and on the legs,
-    # ``slow_zone`` bounds only the speed of closing on the obstacle (the component of the
-    # motion towards it) and this one, a gentler zone of the same form, the whole speed: a boat
-    # that lags its commands overshoots towards an obstacle, not along it. Turning (the staging
-    # turn, a turn back) the slow zone bounds the whole speed still.
-    slow_zone_along: tuple[float, float, float] | None = None
+    # In transit and on the legs ``slow_zone`` bounds only the speed of closing on the obstacle
+    # (the component of the motion towards it) and this one, a gentler zone of the same form,
+    # the whole speed: passing a moored boat 1.5 m off at 1 m/s (2 kn) is seamanlike, closing
+    # on it so is not, and the harbor's limit is reached 6 m off (issue 23: the transit's speed
+    # on legs with 3 m of room). Turning (the staging turn, a turn back) the slow zone bounds
+    # the whole speed still. None: the slow zone bounds the whole speed everywhere.
+    slow_zone_along: tuple[float, float, float] | None = (1.5, 1.0, 0.15)
     berthing: tuple[float, float] = (0.15, 0.05)
     # m beyond safety_margin the real hull keeps in the approach's checks (staging pose, leg,
     # turn), when some candidate allows it (autoberth.planning.approach): HULL_BUFFER for the kinematic
@@ -148,7 +149,8 @@ class MpcConfig:
         d = plant_settings(vessel, base)
         # a real boat lags its commands (the rig's tracking, a shift through neutral): near
         # obstacles it closes on them at half the slow zone's speed and braking rate, from 0.5 m
-        # farther out (along them, but for turns, it keeps the kinematic slow zone), and gets
+        # farther out (along them, but for turns, it keeps the tighter of the kinematic slow
+        # zone and its gentler zone along them: it drifts off its line as it passes), and gets
         # half the berthing speed and its braking rate (it overshoots the berth otherwise); its
         # approach keeps PLANT_APPROACH_BUFFER where the harbor leaves room
         d0, v0, a0 = base.slow_zone
@@ -156,7 +158,7 @@ class MpcConfig:
         return replace(base, weights={**base.weights, **d["weights"]}, stop_decel=d["stop_decel"],
                        sway_max=d["sway_max"], yaw_rate_max=d["yaw_rate_max"], plant=name,
                        slow_zone=(d0 + 0.5, v0 / 2, a0 / 2), berthing=(b0 / 2, b1 / 2),
-                       slow_zone_along=base.slow_zone_along or base.slow_zone, give_way=True,
+                       slow_zone_along=_tighter(base.slow_zone_along, base.slow_zone), give_way=True,
                        approach_buffer=max(base.approach_buffer, PLANT_APPROACH_BUFFER),
                        traffic_buffer=max(base.traffic_buffer, PLANT_TRAFFIC_BUFFER),
                        traffic_lag=max(base.traffic_lag, PLANT_TRAFFIC_LAG))
@@ -172,6 +174,14 @@ PLANT_TRAFFIC_LAG = 1.5  # s: the dynamic boat's response (a shift through neutr
 #: the share of the boat's measured acceleration (capability) the MPC plans with; the rest is
 #: the rig's, for wind, gusts, current and the pose correction
 PLANT_ACCEL_SHARE = 0.5
+
+
+def _tighter(zone, other):
+    """The tighter of two slow zones (d0, v0, a) at every distance: the larger d0, the smaller
+    v0 and a; ``zone`` None: ``other``."""
+    if zone is None:
+        return tuple(other)
+    return (max(zone[0], other[0]), min(zone[1], other[1]), min(zone[2], other[2]))
 
 
 def _plant_name_and_vessel(plant, vessel):
