@@ -7,6 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from shapely.geometry import Point
 from shapely.geometry import Polygon as ShapelyPolygon
 
 import autoberth
@@ -362,7 +363,7 @@ def _hd(d) -> float:
 
 def test_a_start_stern_to_between_long_boats_leaves_along_its_axis_and_a_blocked_one_is_refused():
     from autoberth.planning import planner
-    from autoberth.planning.approach import way_out
+    from autoberth.planning.approach import ways_out
 
     # med-stern-to's row with longer boats (18 m): the berth is the start, the goal out in the harbor
     raw = __import__("tomllib").loads((SCENARIOS / "berths" / "med-stern-to.toml").read_text())
@@ -379,7 +380,11 @@ def test_a_start_stern_to_between_long_boats_leaves_along_its_axis_and_a_blocked
     assert gap > 2 * pmap.padding  # farther than the planner's own snap allows
     with pytest.raises(planner.PlanningError, match="from free water"):
         planner.check_start(pmap, start[:2], sc.goal.pose[:2])
-    assert way_out(sc, sc.harbor, pmap, start) == pytest.approx(gap, abs=1e-5)
+    exits = ways_out(sc, sc.harbor, pmap, start)
+    assert exits[0] is None and np.allclose(exits[1], planner.snap_point(pmap, start))  # the nearest, checked
+    for q in exits[1:]:  # each out along the hull's axis, into the free water
+        assert abs(math.sin(math.atan2(q[1] - start[1], q[0] - start[0]) - start[2])) < 0.1
+        assert pmap.free.covers(Point(q))
     plan = _plan(sc)
     assert np.allclose(plan.path[0], start[:2])
     out = plan.path[1] - plan.path[0]  # the first leg runs out along the hull's axis
@@ -388,4 +393,26 @@ def test_a_start_stern_to_between_long_boats_leaves_along_its_axis_and_a_blocked
     blocked = replace(sc, harbor=replace(sc.harbor, obstacles=sc.harbor.obstacles + (
         ((72.0, 48.0), (78.0, 48.0), (78.0, 49.0), (72.0, 49.0)),),
         obstacle_names=sc.harbor.obstacle_names + ("dinghy",)))  # moored across the way out
-    assert way_out(blocked, blocked.harbor, planner.padded_map(blocked.harbor, blocked.vessel), start) is None
+    assert ways_out(blocked, blocked.harbor, planner.padded_map(blocked.harbor, blocked.vessel), start) == (None,)
+
+
+def test_a_start_whose_nearest_free_water_is_a_closed_off_pocket_leaves_along_its_own_axis():
+    """A boat bow-in at the end of a dead-end fairway, beside the corner: the free water nearest
+    to it is the pocket in the corner, which the padded neighbours close off from the fairway.
+    Snapped there, the berth out in the harbor was 'enclosed'; the way out is astern, along the
+    hull's axis, into the fairway."""
+    from autoberth.planning import planner
+    from autoberth.planning.approach import ways_out
+    from autoberth.suite import marinas
+
+    sc = marinas.marina(10410, kind="undock").scenario  # a generated Med undocking
+    pmap = planner.padded_map(sc.harbor, sc.vessel)
+    start = np.asarray(sc.start, float)
+    with pytest.raises(planner.PlanningError, match="enclosed"):  # snapped into the pocket
+        planner.plan_path(pmap, start[:2], sc.goal.pose[:2])
+    exits = ways_out(sc, sc.harbor, pmap, start)
+    assert exits[0] is None and len(exits) >= 2
+    plan = _plan(sc)
+    out = plan.path[1] - plan.path[0]
+    assert np.allclose(plan.path[0], start[:2])
+    assert math.cos(math.atan2(out[1], out[0]) - start[2]) < -0.99  # astern, along the hull's axis

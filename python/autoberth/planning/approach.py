@@ -56,7 +56,7 @@ from ..scenario import Harbor, Scenario
 from . import planner
 
 __all__ = ["Approach", "ApproachPlan", "KINDS", "berth_requirements", "lead_ins", "plan_approach", "route_maps",
-           "turn_room", "way_out"]
+           "turn_room", "ways_out"]
 
 KINDS = ("bow", "stern", "side")
 #: body-frame direction of travel on the leg, per kind (side: set by which side the boat is on)
@@ -170,25 +170,66 @@ def _checker(scenario: Scenario, harbor: Harbor, buffer: float = HULL_BUFFER, po
     return _Checker(scenario, harbor, buffer, pose)
 
 
-def way_out(scenario: Scenario, harbor: Harbor, pmap, start) -> float | None:
-    """m a start deep in the planner's padding may be snapped to free water when the hull has
-    a straight way out there, or None (the planner's default, twice the padding).
+_EXIT_STEP = 0.25  # m between the points of the start's axis tried as its way out
+_EXIT_REACH = 3.0  # hull lengths: the farthest along its axis a start looks for free water
+
+
+def ways_out(scenario: Scenario, harbor: Harbor, pmap, start) -> tuple[np.ndarray | None, ...]:
+    """The ways a start in the planner's padding may leave it by, in order: None (the
+    planner's own snap to the nearest free water, within twice the padding), then the points
+    of free water (``plan_path``'s ``via``) that the hull reaches in a straight line at the
+    start heading: the nearest, when it lies farther than the planner snaps, and the first
+    free water along the start's own axis, ahead and astern.
 
     A boat moored stern-to between long neighbours, or deep in a slip, is farther from the
-    padded free water than any snap the planner allows; the way out is the straight line to
-    the nearest free water. It counts when the hull sweeping it at the start heading (ahead
-    or astern: the same footprint) keeps the margin, with what the start pose itself leaves
-    its neighbours (less 2 cm) as the berth's does for the way in."""
+    padded free water than any snap the planner allows, and the free water nearest to it may
+    be a pocket at the end of the fairway that the padded neighbours close off: it leaves
+    along its own axis. A way counts when the hull sweeping it at the start heading (ahead or
+    astern: the same footprint) keeps the margin, with what the start pose itself leaves its
+    neighbours (less 2 cm) as the berth's does for the way in."""
     start = np.asarray(start, float)
     if not pmap.components or pmap.free.covers(Point(start[:2])):
-        return None
-    q = planner.snap_point(pmap, start)
-    gap = float(np.hypot(*(q - start[:2])))
-    if gap <= 2.0 * pmap.padding:
-        return None
+        return (None,)
+    v = scenario.vessel
+    near = planner.snap_point(pmap, start)
+    points = [near] if float(np.hypot(*(near - start[:2]))) > 2.0 * pmap.padding else []
+    h = np.array([math.cos(start[2]), math.sin(start[2])])
+    inner = _inner_free(pmap)
+    for sign in (1.0, -1.0):
+        for d in np.arange(_EXIT_STEP, _EXIT_REACH * v.length, _EXIT_STEP):
+            q = start[:2] + sign * d * h
+            if inner.contains(Point(q)):
+                points.append(q)
+                break
     check = _checker(scenario, harbor, HULL_BUFFER, (float(start[0]), float(start[1]), float(start[2])))
-    sweep = shapely.convex_hull(shapely.union(check.hull(start), check.hull((q[0], q[1], start[2]))))
-    return gap + 1e-6 if check.clear(sweep) is None else None
+    out: list[np.ndarray | None] = [None]
+    for q in points:
+        sweep = shapely.convex_hull(shapely.union(check.hull(start), check.hull((q[0], q[1], start[2]))))
+        if check.clear(sweep) is None and not any(p is not None and np.allclose(p, q) for p in out):
+            out.append(q)
+    return tuple(out)
+
+
+@lru_cache(maxsize=32)
+def _inner_free(pmap):
+    """The planner's free water less a few centimetres (a way out ends inside it), prepared."""
+    inner = pmap.free.buffer(-0.05)
+    shapely.prepare(inner)
+    return inner
+
+
+def _path_out(pmap, start: np.ndarray, to, exits) -> np.ndarray:
+    """``plan_path`` from ``start`` to ``to`` by the first of ``exits`` (:func:`ways_out`) that
+    leads there. Raises the refusal of the first way that got past the start (the berth, or
+    the path, is then the problem), else the first way's."""
+    errors: list[planner.PlanningError] = []
+    for via in exits:
+        try:
+            return planner.plan_path(pmap, start[:2], to[:2], via=via)
+        except planner.PlanningError as exc:
+            errors.append(exc)
+    past = [e for e in errors if e.about != "start"]
+    raise (past or errors)[0]
 
 
 def _wrap(a: float) -> float:
@@ -277,7 +318,7 @@ def plan_approach(scenario: Scenario, harbor: Harbor, pmap, start_eta,
     for m in reversed(pmaps):  # the exact map first: it leaves the most water
         try:
             path = lead_ins(_checker(scenario, harbor), m,
-                            planner.plan_path(m, start[:2], goal[:2], way_out(scenario, harbor, m, start)))
+                            _path_out(m, start, goal, ways_out(scenario, harbor, m, start)))
             break
         except planner.PlanningError as exc:
             errors.append(exc)
@@ -292,14 +333,17 @@ def _start_problem(scenario, harbor, pmaps, start: np.ndarray, goal: np.ndarray)
     whatever the staging pose), else None."""
     errors = []
     for m in pmaps:
-        try:
-            planner.check_start(m, start[:2], goal[:2], way_out(scenario, harbor, m, start))
-        except planner.PlanningError as exc:
-            if exc.about != "start":
+        first = None
+        for via in ways_out(scenario, harbor, m, start):
+            try:
+                planner.check_start(m, start[:2], goal[:2], via=via)
+            except planner.PlanningError as exc:
+                if exc.about != "start":
+                    return None
+                first = first or exc
+            else:
                 return None
-            errors.append(exc)
-        else:
-            return None
+        errors.append(first)
     return errors[-1]
 
 
@@ -340,7 +384,7 @@ def _plan_in(scenario, harbor, pmap, start_eta, exclude, kinds, rejected,
         kinds = KINDS if scenario.goal.approach == "auto" else (scenario.goal.approach,)
     check = _checker(scenario, harbor, float(buffer))
     start = np.asarray(start_eta, float)
-    snap = way_out(scenario, harbor, pmap, start)
+    exits = ways_out(scenario, harbor, pmap, start)
     best: ApproachPlan | None = None
     excluded = set(exclude)
     for kind, staging, travel, dist in _candidates(scenario, kinds):
@@ -354,7 +398,7 @@ def _plan_in(scenario, harbor, pmap, start_eta, exclude, kinds, rejected,
             rejected.append(f"{label}: leg too close to {why}")
             continue
         try:
-            path = planner.plan_path(pmap, start[:2], staging[:2], snap)
+            path = _path_out(pmap, start, staging, exits)
         except (planner.PlanningError, ValueError) as exc:
             rejected.append(f"{label}: {exc}")
             continue

@@ -384,7 +384,7 @@ def _touching(pmap: PaddedMap, comp: Polygon) -> tuple[list[int], bool]:
 
 
 def plan_path(
-    pmap: PaddedMap, start_xy, goal_xy, max_snap: float | None = None
+    pmap: PaddedMap, start_xy, goal_xy, max_snap: float | None = None, via=None
 ) -> np.ndarray:
     """Shortest path for a point from start to goal through the free water of ``pmap``.
 
@@ -395,6 +395,11 @@ def plan_path(
         m. Either may lie inside the padding; it is then snapped to the nearest free water.
     max_snap : float, optional
         m, the farthest a start or goal may be snapped. Default ``2 * pmap.padding``.
+    via : array_like, shape (2,), optional
+        m: the point of the free water the path leaves a start in the padding by, instead of
+        the start snapped to the nearest free water (a boat leaving a slip along its own axis:
+        the caller has checked the hull along the way). The straight line to it may enter no
+        obstacle; ``max_snap`` does not bound it.
 
     Returns
     -------
@@ -409,7 +414,7 @@ def plan_path(
     PlanningError
         Start or goal too far from free water, goal cut off from the start, or no path.
     """
-    start, goal, max_snap, head, k, s_snap = _start_in(pmap, start_xy, goal_xy, max_snap)
+    start, goal, max_snap, head, k, s_snap = _start_in(pmap, start_xy, goal_xy, max_snap, via)
     comps = pmap.components
     # The goal normally snaps into the same piece. If another piece is clearly nearer, the berth
     # lies in water that the padded obstacles close off from the start.
@@ -453,15 +458,15 @@ def plan_path(
     return np.array(path, dtype=float)
 
 
-def check_start(pmap: PaddedMap, start_xy, goal_xy, max_snap: float | None = None) -> None:
+def check_start(pmap: PaddedMap, start_xy, goal_xy, max_snap: float | None = None, via=None) -> None:
     """Raise the PlanningError that :func:`plan_path` raises for this start, if any, whatever
     the goal: the start lies in an obstacle, too far from free water (``max_snap``, default
     ``2 * pmap.padding``), or across an obstacle from it (``about == "start"``), or the map
-    has no free water. ``goal_xy`` only goes into the message."""
-    _start_in(pmap, start_xy, goal_xy, max_snap)
+    has no free water. ``goal_xy`` only goes into the message; ``via`` as for plan_path."""
+    _start_in(pmap, start_xy, goal_xy, max_snap, via)
 
 
-def _start_in(pmap: PaddedMap, start_xy, goal_xy, max_snap: float | None):
+def _start_in(pmap: PaddedMap, start_xy, goal_xy, max_snap: float | None, via=None):
     """plan_path's checks of its arguments and the start's snap: (start, goal, max_snap, the
     messages' head, the start's piece of free water, the snapped start)."""
     if not isinstance(pmap, PaddedMap):
@@ -487,9 +492,33 @@ def _start_in(pmap: PaddedMap, start_xy, goal_xy, max_snap: float | None):
     head = f"no path from start {_xy(start)} to the berth {_xy(goal)}"
     if not pmap.components:
         raise PlanningError(f"{head}: the padded map has no free water at all")
+    if via is not None:
+        return (start, goal, max_snap, head, *_via(pmap, start, via, head))
     # The start's piece of free water: the one containing it, else the nearest.
     k, s_snap = _snap_end(pmap, start, "start", max_snap, head)
     return start, goal, max_snap, head, k, s_snap
+
+
+def _via(pmap: PaddedMap, start: np.ndarray, via, head: str) -> tuple[int, np.ndarray]:
+    """The piece of free water holding ``via`` and the point itself: plan_path's way out of a
+    start in the padding by a given point."""
+    q = np.asarray(via, dtype=float).reshape(-1)
+    if q.shape != (2,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"via must be two finite numbers (x, y), got {via!r}")
+    inside = [i for i, o in enumerate(pmap.source_obstacles) if Polygon(o).contains(Point(start))]
+    if inside:
+        detail = f"lies inside {pmap._obstacle_label(inside)}"
+        raise PlanningError(f"{head}: the start {detail}", about="start", detail=detail, obstacles=tuple(inside))
+    pieces = [i for i, c in enumerate(pmap.components) if c.covers(Point(q))]
+    if not pieces:
+        raise PlanningError(f"{head}: the way out of the start at {_xy(q)} is not in free water",
+                            about="start", detail=f"has its way out at {_xy(q)} outside the free water")
+    blocking = _crosses_obstacle(pmap, start, q)
+    if blocking:
+        label = pmap._obstacle_label(blocking)
+        raise PlanningError(f"{head}: the way out of the start crosses {label}", about="start",
+                            detail=f"has its way out across {label}", obstacles=tuple(blocking))
+    return pieces[0], q
 
 
 def _check_inside(comp: Polygon, points: list[np.ndarray], head: str) -> None:
