@@ -416,3 +416,36 @@ def test_a_start_whose_nearest_free_water_is_a_closed_off_pocket_leaves_along_it
     out = plan.path[1] - plan.path[0]
     assert np.allclose(plan.path[0], start[:2])
     assert math.cos(math.atan2(out[1], out[0]) - start[2]) < -0.99  # astern, along the hull's axis
+
+
+def test_a_canal_narrower_than_the_turning_circle_is_planned_in_its_widest_water_and_docks():
+    """Boats moored in a canal's bends leave less than the hull's turning circle (R + margin
+    each side) but more than the hull needs lined up: the planner's map closes the berth off,
+    and the route is planned in the widest padding that joins them; the supervisor's free
+    water is that map's, and the boat docks with the margin held."""
+    import autoberth.api
+    from autoberth.control.problem import padding_of
+    from autoberth.control.situation import Waters
+    from autoberth.planning import planner
+    from autoberth.planning.approach import HULL_BUFFER, narrow_map
+    from autoberth.suite import marinas
+
+    sc = marinas.marina(15058, kind="canal").scenario
+    v, h = sc.vessel, sc.harbor
+    exact = planner.padded_map(h, v)
+    with pytest.raises(planner.PlanningError, match="enclosed"):
+        planner.plan_path(exact, np.asarray(sc.start[:2]), sc.goal.pose[:2])
+    r = autoberth.api.route(sc)
+    assert v.beam / 2 + h.safety_margin + HULL_BUFFER <= r.padding < padding_of(sc) == pytest.approx(exact.padding)
+    narrow = narrow_map(h, v, r.padding)
+    inner = r.path[1:-2] if r.approach is not None else r.path[1:-1]
+    assert all(narrow.free.buffer(1e-6).covers(Point(p)) for p in inner)
+    assert not all(exact.free.covers(Point(p)) for p in r.path[1:-1])  # it goes where the planner's map does not
+    # a little wider and the berth is closed off: it is the widest
+    with pytest.raises(planner.PlanningError):
+        planner.plan_path(narrow_map(h, v, round(r.padding + 0.06, 3)), np.asarray(sc.start[:2]), sc.goal.pose[:2])
+    waters = Waters(sc, stopped_speed=0.2)
+    assert waters.free_for(None) is waters.free and waters.free_for(r.padding).equals(narrow.free)
+    run = autoberth.dock(sc)
+    m = run.metrics()
+    assert m["docked"] and m["min_margin_clearance_m"] >= 0.0, m["reason"]

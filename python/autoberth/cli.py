@@ -425,12 +425,17 @@ def cmd_plan(args) -> int:
             "approach_detail": detail, "length_m": round(r.tracker.length, 3),
             "staging_s_m": round(r.s_stage, 3), "astern": bool(r.astern),
             "turn_round_s_m": round(r.s_astern, 3) if r.turns_round else None,
+            "padding_m": r.padding,
             "columns": ["x_m", "y_m", "s_m", "psi_deg", "point"],
             "path": [[round(x, 3), round(y, 3), round(s, 3), None if psi is None else round(psi, 3), label]
                      for x, y, s, psi, label in rows]}))
         return 0
     print(f"{scenario.name}: route of {r.tracker.length:.1f} m, {len(rows)} points; approach {r.kind}: {detail}")
     print(f"  {_plan_ending(r)}")
+    if r.padding is not None:
+        from .control.problem import padding_of
+        print(f"  planned in the widest water that reaches the berth: padded {r.padding:.2f} m, less than "
+              f"the {padding_of(scenario):.2f} m the hull needs to turn anywhere on the path")
     print(f"  {'#':>3} {'x_m':>9} {'y_m':>9} {'s_m':>8} {'psi_deg':>8}  point")
     for i, (x, y, s, psi, label) in enumerate(rows):
         heading = "-" if psi is None else f"{psi:.1f}"

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import StrEnum
 
 import numpy as np
@@ -39,6 +39,9 @@ class Route:
     #: point (``ApproachPlan.s_astern``; inf: none)
     s_astern: float = math.inf
     astern_turn: float = 0.0  # rad, the signed turn there (the way whose footprint was checked)
+    #: m: the padding of the map the path was planned in when narrower than the planner's
+    #: (``ApproachPlan.padding``); the supervisor's free water is that map's. None: the planner's
+    padding: float | None = None
 
     @property
     def kind(self) -> str:
@@ -52,10 +55,10 @@ class Route:
     @classmethod
     def from_plan(cls, plan: ApproachPlan, scenario: Scenario) -> Route:
         if plan.approach.kind == DIRECT:
-            return cls.from_path(plan.path, scenario)
+            return replace(cls.from_path(plan.path, scenario), padding=plan.padding)
         return cls(path=np.asarray(plan.path, float), tracker=PathTracker(plan.path),
                    astern=plan.approach.kind == "stern", s_stage=plan.s_stage, approach=plan.approach,
-                   s_astern=plan.s_astern, astern_turn=plan.astern_turn)
+                   s_astern=plan.s_astern, astern_turn=plan.astern_turn, padding=plan.padding)
 
     @classmethod
     def from_path(cls, path, scenario: Scenario) -> Route:
@@ -87,4 +90,4 @@ class Route:
         """The same approach, from ``xy`` straight along its leg (a re-plan once staged)."""
         path = np.array([np.asarray(xy, float)[:2], self.path[-1]])
         return Route(path=path, tracker=PathTracker(path), astern=self.astern, s_stage=0.0,
-                     approach=self.approach)
+                     approach=self.approach, padding=self.padding)

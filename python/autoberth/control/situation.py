@@ -49,12 +49,13 @@ def stopped_vessels(traffic: Sequence[Traffic], stopped_speed: float) -> tuple[i
     return tuple(i for i, tr in enumerate(traffic) if float(np.hypot(*tr.velocity)) < stopped_speed)
 
 
-def free_water(harbor: Harbor, vessel):
+def free_water(harbor: Harbor, vessel, padding: float | None = None):
     """The planner's free water in ``harbor`` (prepared), or None: no map (a hand-built harbor
-    the planner rejects), aim along the path."""
+    the planner rejects), aim along the path. ``padding``: that of a narrower map the route was
+    planned in (``Route.padding``); None: the planner's."""
     try:
-        from ..planning.approach import route_maps
-        free = route_maps(harbor, vessel)[-1].free
+        from ..planning.approach import narrow_map, route_maps
+        free = (route_maps(harbor, vessel)[-1] if padding is None else narrow_map(harbor, vessel, padding)).free
         shapely.prepare(free)
         return free
     except Exception:  # noqa: BLE001 - no map (a hand-built harbor the planner rejects): aim along the path
@@ -73,6 +74,7 @@ class Waters:
     def _take(self, harbor: Harbor) -> None:
         self.harbor = harbor
         self.free = free_water(harbor, self.scenario.vessel)
+        self._narrow: dict[float, Any] = {}  # padding -> the free water of a narrower map
         self.obstacles = [ShapelyPolygon(o) for o in harbor.obstacles]
         shapely.prepare(self.obstacles)
         self._map: Any = None
@@ -94,11 +96,22 @@ class Waters:
             self._map = self._build_map(self.harbor, self.scenario)
         return self._map
 
-    def situation(self, snap: Snapshot, caps: SpeedCaps, closing_only: bool) -> Situation:
+    def free_for(self, padding: float | None):
+        """The free water of the harbor in force for a route planned with ``padding``
+        (``Route.padding``; None: the planner's map)."""
+        if padding is None:
+            return self.free
+        if padding not in self._narrow:
+            self._narrow[padding] = free_water(self.harbor, self.scenario.vessel, padding)
+        return self._narrow[padding]
+
+    def situation(self, snap: Snapshot, caps: SpeedCaps, closing_only: bool,
+                  padding: float | None = None) -> Situation:
         """This step's :class:`Situation`, its speed cap from ``caps`` (``closing_only``: see
-        :class:`autoberth.control.rules.SpeedCaps`)."""
+        :class:`autoberth.control.rules.SpeedCaps`), its free water that of the route's map
+        (``padding``, :meth:`free_for`)."""
         self.take(snap)
         stopped = stopped_vessels(snap.traffic, self.stopped_speed)
         return Situation(t=float(snap.t), eta=snap.eta, nu=snap.nu, traffic=tuple(snap.traffic),
-                         harbor=self.harbor, free=self.free, stopped=stopped,
+                         harbor=self.harbor, free=self.free_for(padding), stopped=stopped,
                          speed_cap=caps.cap(snap, self.harbor, self.obstacles, stopped, closing_only))

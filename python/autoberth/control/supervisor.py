@@ -145,7 +145,8 @@ class Supervisor:
 
     def situation(self, snap: Snapshot) -> Situation:
         """This step's :class:`Situation` (its speed cap for the mode the step begins in)."""
-        return self.waters.situation(snap, self.caps, closing_only=self.mode not in _TURNING)
+        return self.waters.situation(snap, self.caps, closing_only=self.mode not in _TURNING,
+                                     padding=self.route.padding)
 
     def speed_cap(self, snap: Snapshot) -> float:
         """m/s: the bound on |u|, |v| and their norm at ``snap`` (:class:`rules.SpeedCaps`)."""

@@ -110,6 +110,9 @@ class ApproachPlan:
     #: the staging point (inf: it arrives ahead, no turn before the staging point)
     s_astern: float = math.inf
     astern_turn: float = 0.0  # rad, signed turn there (+ to port)
+    #: m: the padding of the map the path was planned in when it is narrower than the planner's
+    #: (:func:`widest_map`: a canal narrower than the hull's turning circle); None: the planner's
+    padding: float | None = None
 
 
 def berth_requirements(scenario: Scenario, harbor: Harbor, buffer: float = 0.0, pose=None
@@ -275,6 +278,51 @@ def route_maps(harbor: Harbor, vessel) -> tuple[planner.PaddedMap, ...]:
     return (roomy, exact)
 
 
+_WIDEST_TOL = 0.025  # m: the resolution of widest_map's search
+
+
+@lru_cache(maxsize=64)
+def narrow_map(harbor: Harbor, vessel, padding: float) -> planner.PaddedMap:
+    """The planner's map of ``harbor`` padded by ``padding`` m (for :func:`widest_map`)."""
+    return planner.padded_map(harbor, vessel, padding)
+
+
+def widest_map(scenario: Scenario, harbor: Harbor, exact: planner.PaddedMap, start: np.ndarray,
+               goal: np.ndarray) -> planner.PaddedMap | None:
+    """Where the planner's map closes the berth off from the start, the map padded by the most
+    that still joins them, or None.
+
+    The planner pads by the hull's circle, R + margin, so that the hull can turn anywhere on
+    the path. A canal narrowed by boats moored in it can be narrower than that turning circle
+    and still wide enough for the hull lined up with it: B/2 + margin + ``HULL_BUFFER`` each
+    side. Between the two, the path is planned in the widest padding that joins start and berth
+    (the bottleneck's clearance, found by bisection to ``_WIDEST_TOL``), so that it keeps all
+    the room the harbor has; the MPC's real-hull terms hold the margin where the hull cannot
+    turn."""
+    v = scenario.vessel
+
+    def joins(padding: float) -> planner.PaddedMap | None:
+        try:
+            m = narrow_map(harbor, v, round(padding, 3))
+            _path_out(m, start, goal, ways_out(scenario, harbor, m, start))
+        except planner.PlanningError:
+            return None
+        return m
+
+    lo, hi = v.beam / 2 + harbor.safety_margin + HULL_BUFFER, exact.padding
+    best = joins(lo) if lo < hi else None
+    if best is None:
+        return None
+    while hi - lo > _WIDEST_TOL:
+        mid = 0.5 * (lo + hi)
+        found = joins(mid)
+        if found is not None:
+            lo, best = mid, found
+        else:
+            hi = mid
+    return best
+
+
 def plan_approach(scenario: Scenario, harbor: Harbor, pmap, start_eta,
                   exclude: Sequence[tuple[str, float]] = (), kinds: Sequence[str] | None = None,
                   buffer: float = HULL_BUFFER) -> ApproachPlan:
@@ -309,23 +357,47 @@ def plan_approach(scenario: Scenario, harbor: Harbor, pmap, start_eta,
         raise planner.PlanningError(
             f"the start {_pose(start)} {problem.detail}; {_nearest(scenario, harbor, pmaps[-1], start, 'the start')}",
             about="start", detail=problem.detail, obstacles=problem.obstacles)
-    if scenario.goal.approach != "auto" and not exclude:
-        why = "; ".join(rejected[:3]) + ("; ..." if len(rejected) > 3 else "")
-        raise planner.PlanningError(f"no {scenario.goal.approach} approach into the berth "
-                                    f"{_pose(goal)}: {why or 'no candidate'}")
     # The last resort: the direct path to the berth (the MPC's circles find their own way in).
     errors: list[planner.PlanningError] = []
     for m in reversed(pmaps):  # the exact map first: it leaves the most water
         try:
-            path = lead_ins(_checker(scenario, harbor), m,
-                            _path_out(m, start, goal, ways_out(scenario, harbor, m, start)))
-            break
+            path = _direct(scenario, harbor, m, start, goal)
         except planner.PlanningError as exc:
             errors.append(exc)
-    else:
+            continue
+        _explicit_kind(scenario, exclude, rejected, goal)
+        return ApproachPlan(_direct_approach(goal), path, _length(path), math.inf, tuple(rejected))
+    # The berth is closed off in the planner's map: plan again in the widest water that joins it.
+    narrow = widest_map(scenario, harbor, pmaps[-1], start, goal) if errors[0].about == "berth" else None
+    if narrow is None:
+        _explicit_kind(scenario, exclude, rejected, goal)
         raise _berth_error(scenario, harbor, pmaps[-1], start, errors[0]) from None  # the exact map's
-    return ApproachPlan(Approach(DIRECT, goal.copy(), np.array([1.0, 0.0, 0.0]), 0.0, 0.0),
-                        path, _length(path), math.inf, tuple(rejected))
+    plan = _plan_in(scenario, harbor, narrow, start_eta, exclude, kinds, rejected, HULL_BUFFER)
+    if plan is not None:
+        return replace(plan, padding=narrow.padding)
+    _explicit_kind(scenario, exclude, rejected, goal)
+    path = _direct(scenario, harbor, narrow, start, goal)
+    return ApproachPlan(_direct_approach(goal), path, _length(path), math.inf, tuple(rejected),
+                        padding=narrow.padding)
+
+
+def _direct_approach(goal: np.ndarray) -> Approach:
+    return Approach(DIRECT, goal.copy(), np.array([1.0, 0.0, 0.0]), 0.0, 0.0)
+
+
+def _direct(scenario: Scenario, harbor: Harbor, pmap, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """The direct path from the start into the berth in ``pmap``, with its lead-ins."""
+    path = _path_out(pmap, start, goal, ways_out(scenario, harbor, pmap, start))
+    return lead_ins(_checker(scenario, harbor), pmap, path)
+
+
+def _explicit_kind(scenario: Scenario, exclude, rejected: list[str], goal: np.ndarray) -> None:
+    """Raise when the file asks for one kind of approach (``bow``, ``stern``, ``side``) and no
+    candidate of it is feasible: the direct fallback is for ``auto`` only."""
+    if scenario.goal.approach != "auto" and not exclude:
+        why = "; ".join(rejected[:3]) + ("; ..." if len(rejected) > 3 else "")
+        raise planner.PlanningError(f"no {scenario.goal.approach} approach into the berth "
+                                    f"{_pose(goal)}: {why or 'no candidate'}")
 
 
 def _start_problem(scenario, harbor, pmaps, start: np.ndarray, goal: np.ndarray) -> planner.PlanningError | None:
