@@ -175,3 +175,22 @@ def test_a_berth_refusal_says_the_berth_and_the_obstacle(tmp_path, capsys):
         f"autoberth: {f}: no approach into the berth (90, 55, 0°): no path from start (20.0, 20.0) to the "
         "berth (90.0, 55.0): the berth is enclosed by obstacles 0 (pier) and 1 and the boundary (their "
         "padded shapes close it off from the start)")
+
+
+def test_plan_says_when_the_route_is_planned_in_water_narrower_than_the_turning_circle(tmp_path, capsys):
+    """A canal narrowed by moored boats: the route is planned in the widest water that joins the
+    berth (``approach.widest_map``), and plan prints its padding, in the JSON too."""
+    from autoberth.control.problem import padding_of
+    from autoberth.suite import marinas
+
+    path, = marinas.write_marinas(tmp_path, [15058], kind="canal")
+    rc, out, err = _run(["plan", str(path)], capsys)
+    assert rc == 0 and err == ""
+    expect = route(autoberth.load_scenario(path))
+    assert expect.padding is not None
+    assert (f"planned in the widest water that reaches the berth: padded {expect.padding:.2f} m, less than the "
+            f"{padding_of(autoberth.load_scenario(path)):.2f} m the hull needs to turn anywhere on the path") in out
+    rc, out, _ = _run(["plan", str(path), "--json"], capsys)
+    assert rc == 0 and json.loads(out)["padding_m"] == expect.padding
+    rc, out, _ = _run(["plan", str(ROOT / "scenarios" / "small.toml"), "--json"], capsys)
+    assert json.loads(out)["padding_m"] is None and "widest water" not in out
