@@ -218,12 +218,8 @@ def test_a_start_deep_in_a_slip_leaves_astern_along_its_axis():
     sc = parse_scenario(SLIP_START, "t.toml")
     plan = plan_approach(sc, sc.harbor, route_maps(sc.harbor, sc.vessel), sc.start)
     first = plan.path[1] - plan.path[0]
-    assert np.allclose(plan.path[0], sc.start[:2]) and float(np.hypot(*first)) > 4.0
+    assert np.allclose(plan.path[0], sc.start[:2]) and float(np.hypot(*first)) > 6.7
     assert abs(first[0]) < 1e-6 and first[1] < 0  # straight out astern (the bow points north)
-    # out of the slip before it turns (the way out reaches free water 6.7 m and more astern; the
-    # corner there may be rounded by an arc that begins before it)
-    reach = [p for p in plan.path[1:] if abs(p[0] - sc.start[0]) < 1e-6]
-    assert reach and sc.start[1] - min(p[1] for p in reach) > 4.0
 
 
 @pytest.mark.parametrize("approach", ["auto", "bow", "stern"])
@@ -442,11 +438,8 @@ def test_a_canal_narrower_than_the_turning_circle_is_planned_in_its_widest_water
     r = autoberth.api.route(sc)
     assert v.beam / 2 + h.safety_margin + HULL_BUFFER <= r.padding < padding_of(sc) == pytest.approx(exact.padding)
     narrow = narrow_map(h, v, r.padding)
-    # the visibility path of that map reaches the berth's end of the route (arcs round its
-    # tight corners may leave the point's free water: they are checked on the real hull)
-    end = r.path[-2] if r.approach is not None else r.path[-1]
-    inner = planner.plan_path(narrow, np.asarray(sc.start[:2]), end)[1:-1]
-    assert len(inner) and all(narrow.free.buffer(1e-6).covers(Point(p)) for p in inner)
+    inner = r.path[1:-2] if r.approach is not None else r.path[1:-1]
+    assert all(narrow.free.buffer(1e-6).covers(Point(p)) for p in inner)
     assert not all(exact.free.covers(Point(p)) for p in r.path[1:-1])  # it goes where the planner's map does not
     # a little wider and the berth is closed off: it is the widest
     with pytest.raises(planner.PlanningError):
@@ -456,40 +449,3 @@ def test_a_canal_narrower_than_the_turning_circle_is_planned_in_its_widest_water
     run = autoberth.dock(sc)
     m = run.metrics()
     assert m["docked"] and m["min_margin_clearance_m"] >= 0.0, m["reason"]
-
-
-def test_a_bend_with_a_boat_just_past_it_is_rounded_by_a_forward_arc_the_real_hull_clears():
-    """A canal's bend with a boat moored just past it: turning on the spot at the corner, or
-    half a hull length before it where the MPC begins to turn, the hull would come within the
-    margin of the boat. The corner is replaced by a forward arc whose every pose keeps the
-    margin on the real hull, and the boat docks through it; a corner with room is left as it
-    was."""
-    from autoberth.planning import approach as ap
-    from autoberth.planning.planner import plan_path
-    from autoberth.suite import marinas
-
-    sc = marinas.marina(15274, kind="canal").scenario
-    check = ap._checker(sc, sc.harbor)
-    pmap = route_maps(sc.harbor, sc.vessel)[-1]
-    staging = ap._candidates(sc, ("side",))[0][1]
-    raw = plan_path(pmap, np.asarray(sc.start[:2]), staging[:2])
-    arced = ap.arc_corners(check, pmap, raw)
-    assert len(arced) > len(raw)  # a corner had no room and got its arc
-    tight = [i for i in range(1, len(raw) - 1) if not any(np.allclose(raw[i], q) for q in arced)]
-    assert tight  # the corner itself is gone
-    i = tight[0]
-    t_in, t_out = ap._heading(raw[i] - raw[i - 1]), ap._heading(raw[i + 1] - raw[i])
-    d_in = min(ap._ARC_REACH, float(np.hypot(*(raw[i] - raw[i - 1]))) / 2)
-    d_out = min(ap._ARC_REACH, float(np.hypot(*(raw[i + 1] - raw[i]))) / 2)
-    s = (*(raw[i] - d_in * np.array([math.cos(t_in), math.sin(t_in)])), t_in)
-    g = (*(raw[i] + d_out * np.array([math.cos(t_out), math.sin(t_out)])), t_out)
-    poses = ap._arc(check, None, s, g)
-    assert poses is not None and all(check.clear(check.hull(q)) is None for q in poses)
-    steps = [abs(ap._wrap(b[2] - a[2])) for a, b in zip(poses[:-1], poses[1:])]
-    assert max(steps) <= ap._ARC_KEEP * math.radians(10) + 1e-9  # ahead, turning at most 10° per 0.5 m
-    m = autoberth.dock(sc).metrics()
-    assert m["docked"] and m["min_margin_clearance_m"] >= 0.0, m["reason"]
-    # open water: a path with room at its corner comes back unchanged
-    small = autoberth.load_scenario(SCENARIOS / "small.toml")
-    p = np.array([[10.0, 10.0], [25.0, 15.0], [20.0, 45.0]])  # 10 m and more from the pier
-    assert ap.arc_corners(ap._checker(small, small.harbor), route_maps(small.harbor, small.vessel)[-1], p) is p

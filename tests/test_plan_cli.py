@@ -124,8 +124,7 @@ def test_a_start_deep_in_a_slip_leaves_along_its_axis_in_plan_as_in_dock(tmp_pat
     assert rc == 0 and not err
     rows = [ln.split() for ln in out.splitlines() if ln.split() and ln.split()[0].isdigit()]
     (x0, y0), (x1, y1) = [(float(r[1]), float(r[2])) for r in rows[:2]]
-    # astern, out along the axis (the corner beyond may be rounded by an arc that begins before it)
-    assert (x0, y0) == (75.0, 54.75) and x1 == pytest.approx(75.0, abs=0.01) and y1 < y0 - 4.0
+    assert (x0, y0) == (75.0, 54.75) and x1 == pytest.approx(75.0, abs=0.01) and y1 < y0 - 6.7  # astern, out
     assert np.allclose(autoberth.plan(autoberth.load_scenario(f))[1], [x1, y1], atol=0.01)
 
 

@@ -55,8 +55,8 @@ from .. import geometry
 from ..scenario import Harbor, Scenario
 from . import planner
 
-__all__ = ["Approach", "ApproachPlan", "KINDS", "arc_corners", "berth_requirements", "lead_ins", "narrow_map",
-           "plan_approach", "route_maps", "turn_room", "ways_out", "widest_map"]
+__all__ = ["Approach", "ApproachPlan", "KINDS", "berth_requirements", "lead_ins", "plan_approach", "route_maps",
+           "turn_room", "ways_out"]
 
 KINDS = ("bow", "stern", "side")
 #: body-frame direction of travel on the leg, per kind (side: set by which side the boat is on)
@@ -143,17 +143,6 @@ class _Checker:
         self.req, self.req_boundary = berth_requirements(scenario, harbor, buffer, pose)
         self.inside = ShapelyPolygon(harbor.boundary).buffer(-self.req_boundary, join_style="mitre")
         shapely.prepare(self.inside)
-
-    @staticmethod
-    def with_buffer(check: _Checker, more: float) -> _Checker:
-        """A checker asking ``more`` m beyond every clearance that ``check`` asks."""
-        out = object.__new__(_Checker)
-        out.v, out.obstacles = check.v, check.obstacles
-        out.req = check.req + more
-        out.req_boundary = check.req_boundary + more
-        out.inside = check.inside.buffer(-more, join_style="mitre")
-        shapely.prepare(out.inside)
-        return out
 
     def clear(self, shape) -> str | None:
         """None if ``shape`` keeps the required clearances, else what it comes too close to."""
@@ -399,8 +388,7 @@ def _direct_approach(goal: np.ndarray) -> Approach:
 def _direct(scenario: Scenario, harbor: Harbor, pmap, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
     """The direct path from the start into the berth in ``pmap``, with its lead-ins."""
     path = _path_out(pmap, start, goal, ways_out(scenario, harbor, pmap, start))
-    check = _checker(scenario, harbor)
-    return arc_corners(check, pmap, lead_ins(check, pmap, path))
+    return lead_ins(_checker(scenario, harbor), pmap, path)
 
 
 def _explicit_kind(scenario: Scenario, exclude, rejected: list[str], goal: np.ndarray) -> None:
@@ -489,7 +477,7 @@ def _plan_in(scenario, harbor, pmap, start_eta, exclude, kinds, rejected,
         in_padding = not pmap.free.covers(Point(staging[:2]))
         if in_padding:  # the way in is checked on the real hull below, straight from the vertex before
             path = _without_stub(path, v.length / 2)
-        path = arc_corners(check, pmap, lead_ins(check, pmap, path))
+        path = lead_ins(check, pmap, path)
         arrive, before = _arrival(path, start[2], v.length / 2)
         if in_padding:
             # the path ends in the padding (snapped into it): the last stretch must clear the
@@ -557,109 +545,6 @@ def lead_ins(check: _Checker, pmap, path: np.ndarray) -> np.ndarray:
         out.append(b)
     out.append(np.asarray(path[-1], float))
     return np.asarray(out) if len(out) > len(path) else path
-
-
-_ARC_STEP = 0.5  # m the hull moves per step of the corner search
-_ARC_TURNS = (0.0, math.radians(5), -math.radians(5), math.radians(10), -math.radians(10))  # rad per step
-_ARC_ROOM = 0.3  # m beyond the buffer a corner needs for the hull to turn on the spot at it
-_ARC_REACH = 10.0  # m before and after a corner where its arc may begin and end
-_ARC_NODES = 6000  # poses the corner search may expand (a fixed budget: no clock)
-_ARC_KEEP = 3  # every third pose of an arc is a point of the path
-
-
-def arc_corners(check: _Checker, pmap, path: np.ndarray) -> np.ndarray:
-    """``path`` with each tight corner replaced by a forward arc that the real hull sails.
-
-    The point path turns on the spot at its corners, and the MPC rounds them as it comes.
-    Where the hull has no room to turn at a corner, or half a hull length before it where the
-    MPC begins to turn (``_ARC_ROOM`` m beyond ``check``'s clearances, for all the turn: a
-    canal's bend with a boat moored just past it), the local plan has the hull against the boat
-    before it has turned, and it stops there. Such a corner
-    is searched in (x, y, psi): from the pose lined up with the leg in, up to ``_ARC_REACH`` m
-    (at most half the leg) before the corner, to the pose lined up with the leg out as far past
-    it, by steps of ``_ARC_STEP`` m ahead turning 0, 5 or 10 degrees (radii from 2.9 m), each
-    pose of the real hull keeping ``check``'s clearances; A* on length and turning, with a fixed
-    budget of poses. The arc's poses (every ``_ARC_KEEP``-th) replace the corner; they are
-    sailed ahead, so the path's heading is the hull's. A corner with room, or with no arc, is
-    left as it is."""
-    path = np.asarray(path, float)
-    roomy = _Checker.with_buffer(check, _ARC_ROOM)
-    out = [path[0]]
-    changed = False
-    for i in range(1, len(path) - 1):
-        a, b, c = path[i - 1], path[i], path[i + 1]
-        t_in, t_out = _heading(b - a), _heading(c - b)
-        turn = _wrap(t_out - t_in)
-        d_in = min(_ARC_REACH, float(np.hypot(*(b - a))) / 2)
-        early = b - min(check.v.length / 2, d_in) * np.array([math.cos(t_in), math.sin(t_in)])
-        if abs(turn) <= _LEAD_TURN or (roomy.turn(b, t_in, turn) is None and roomy.turn(early, t_in, turn) is None):
-            out.append(b)
-            continue
-        d_out = min(_ARC_REACH, float(np.hypot(*(c - b))) / 2)
-        s = (*(b - d_in * np.array([math.cos(t_in), math.sin(t_in)])), t_in)
-        g = (*(b + d_out * np.array([math.cos(t_out), math.sin(t_out)])), t_out)
-        arc = None
-        for free in (_inner_free(pmap), None):  # its centre in the planner's free water if it can
-            arc = arc or _arc(roomy, free, s, g) or _arc(check, free, s, g)  # with room if it can
-        if arc is None:
-            out.append(b)
-            continue
-        out.extend(np.asarray(q[:2], float) for q in arc)
-        changed = True
-    out.append(path[-1])
-    if not changed:
-        return path
-    kept = [out[0]]
-    for q in out[1:]:
-        if float(np.hypot(*(q - kept[-1]))) > 1e-6:
-            kept.append(q)
-    return np.asarray(kept)
-
-
-def _arc(check: _Checker, free, s: tuple, g: tuple) -> list[tuple] | None:
-    """The poses of a forward arc from pose ``s`` to pose ``g`` whose hull keeps ``check``'s
-    clearances (every ``_ARC_KEEP``-th, ``s`` and ``g`` included), or None (see arc_corners)."""
-    import heapq
-
-    if check.clear(check.hull(s)) or check.clear(check.hull(g)):
-        return None
-    a_res = math.radians(5)
-
-    def key(q):
-        return (round(q[0] / _ARC_STEP), round(q[1] / _ARC_STEP), round(q[2] / a_res) % 72)
-
-    def rest(q):
-        return math.hypot(q[0] - g[0], q[1] - g[1]) + 3.0 * abs(_wrap(q[2] - g[2]))
-
-    frontier = [(rest(s), 0.0, 0, s)]
-    best = {key(s): 0.0}
-    came: dict[tuple, tuple | None] = {s: None}
-    count = 0
-    for _ in range(_ARC_NODES):
-        if not frontier:
-            return None
-        _, cost, _, q = heapq.heappop(frontier)
-        if math.hypot(q[0] - g[0], q[1] - g[1]) < 1.2 * _ARC_STEP and abs(_wrap(q[2] - g[2])) < a_res:
-            poses = [q]
-            prev = came[q]
-            while prev is not None:
-                poses.append(prev)
-                prev = came[prev]
-            poses.reverse()
-            return [*poses[::_ARC_KEEP], g]
-        for d_psi in _ARC_TURNS:
-            psi = q[2] + d_psi
-            nq = (q[0] + _ARC_STEP * math.cos(psi), q[1] + _ARC_STEP * math.sin(psi), psi)
-            k, nc = key(nq), cost + _ARC_STEP * (1.0 + abs(d_psi))
-            if k in best and best[k] <= nc:
-                continue
-            best[k] = nc
-            if (free is not None and not free.contains(Point(nq[0], nq[1]))) or check.clear(check.hull(nq)):
-                continue
-            count += 1
-            came[nq] = q
-            heapq.heappush(frontier, (nc + rest(nq), nc, count, nq))
-    return None
 
 
 def _lead_in(check: _Checker, pmap, a: np.ndarray, b: np.ndarray, t_out: float) -> np.ndarray | None:
