@@ -28,6 +28,11 @@ the face of a pier): a point back along the next leg, in free water, where the h
 line up with it (:func:`lead_ins`). The MPC rounds a corner as it comes; without the lead-in the
 hull is half in the passage before it has turned, and stops against the mouth's wall.
 
+A start in the planner's padding leaves it by the planner's snap, or else by a straight way out
+along its own axis that the hull clears (:func:`ways_out`). Where the planner's map closes the
+berth off (a canal narrowed by moored boats to less than the hull's turning circle), the route
+is planned in the widest padding that joins them, down to the hull lined up (:func:`widest_map`).
+
 "Keeps the margin" means ``harbor.safety_margin`` plus a buffer from every obstacle and inside
 the boundary: the MPC's ``HULL_BUFFER``, or more for a boat that tracks its plan less closely
 (``MpcConfig.approach_buffer``: the dynamic boat drifts off it in wind and over a lossy bus),
