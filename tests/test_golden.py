@@ -4,7 +4,7 @@
   bit (PANOC stops on its tolerance or iteration cap, never on the clock; traffic, weather and
   bus faults are seeded).
 - **Behaviour:** every shipped scenario docks as its golden record (tests/data/golden/) did: the
-  same reason, the time to dock within two control steps, the final errors within 1 mm and
+  same reason, the time to dock within two control steps or 0.5 % of it, the final errors within 1 mm and
   0.05°, the least clearance within 1 cm, and the same sequence of modes and events. The last
   bits of a trajectory move with the CPU (numpy's AVX-512 transcendentals, OpenBLAS's kernels),
   so the records are not compared bit for bit.
@@ -90,11 +90,15 @@ def test_differences_within_the_tolerances_are_the_same_behaviour(small):
                    min_clearance_m=b["min_clearance_m"] - 0.009)
     assert golden.compare(new, small) is None
     assert golden.trajectory_parts(new, small).startswith("the trajectory parts at t = 2.50 s (row 10): y")
+    # a long run may end 0.5 % of its time later (a lag the CPU's last bits add up to), no more
+    long = _shifted(small, t_end=400.0)
+    assert golden.compare(_shifted(long, t_end=402.0), long) is None
+    assert "apart" in golden.compare(_shifted(long, t_end=402.25), long)
 
 
 @pytest.mark.parametrize("change, expect", [
     ({"reason": "contact", "docked": False}, "ended with 'contact' against the golden run's 'docked'"),
-    ({"t_end": 3}, "more than 2 control steps apart"),
+    ({"t_end": 3}, "more than 2 control steps and 0.5 % of it apart"),
     ({"final_position_error_m": 2e-3}, "final_position_error_m"),
     ({"final_heading_error_deg": 0.06}, "final_heading_error_deg"),
     ({"min_clearance_m": -0.011}, "min_clearance_m"),

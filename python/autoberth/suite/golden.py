@@ -35,6 +35,10 @@ class Tolerances:
     """How far a run may be from its golden record and still be the same behaviour."""
 
     steps: int = 2  # control steps: the time to dock, and each event's time
+    #: share of the time to dock it may also move by: on a long, slow leg the CPU's last bits
+    #: add up to a lag (``berths/canal-facing-out`` crabbing past the hull terms' edge ends 3 steps
+    #: later under ``OPENBLAS_CORETYPE=Haswell``, its modes and events the same)
+    t_share: float = 0.005
     position_m: float = 1e-3  # m: the final position error
     heading_deg: float = 0.05  # deg: the final heading error
     clearance_m: float = 0.01  # m: the least clearance over the run
@@ -138,10 +142,10 @@ def compare(new: dict, old: dict, tol: Tolerances = TOLERANCES) -> str | None:
 def _compare_behaviour(bn: dict, bo: dict, tol: Tolerances) -> str | None:
     if bn["docked"] != bo["docked"] or bn["reason"] != bo["reason"]:
         return f"ended with {bn['reason']!r} against the golden run's {bo['reason']!r}"
-    window = bo["dt"] * tol.steps
+    window = max(bo["dt"] * tol.steps, tol.t_share * bo["t_end"])
     if abs(bn["t_end"] - bo["t_end"]) > window + 1e-9:
         return (f"ended at t = {bn['t_end']:.2f} s against the golden run's {bo['t_end']:.2f} s "
-                f"(more than {tol.steps} control steps apart)")
+                f"(more than {tol.steps} control steps and {100 * tol.t_share:g} % of it apart)")
     for key, limit, unit in (("final_position_error_m", tol.position_m, "m"),
                              ("final_heading_error_deg", tol.heading_deg, "°"),
                              ("min_clearance_m", tol.clearance_m, "m")):
