@@ -636,19 +636,29 @@ def test_gradient_tolerance_sets_each_solves_bound(backend):
     plain = compiled_solver(gradient_tolerance=None, backend=backend)
     problems = [(realistic_params(), warm_start(realistic_params()))]
     problems += [(random_params(rng), rng.uniform(0, 1, NZ)) for _ in range(2)]
+    at_floor = []
     for p, z in problems:
         l0 = initial_lipschitz(plain, p, z)
         eps = 1e-5 * l0 / 0.95  # the unclamped bound is then 1e-5
-        bounds = []
+        bounds, statuses = [], []
         for lo, hi in [(1e-7, 1e-4), (2e-5, 1e-4), (1e-7, 1e-6)]:  # unclamped, the floor, the ceiling
             s = compiled_solver(tolerance=lo, gradient_tolerance=eps, max_tolerance=hi, backend=backend)
             r = s.solve(p, z)
             assert r.tolerance == pytest.approx(min(max(1e-5, lo), hi), rel=1e-9), (lo, hi)
-            if r.status == "converged":
+            pg = np.linalg.norm(r.z - np.clip(r.z - s.gradient(r.z, p), 0.0, 1.0))
+            assert r.projected_gradient == pytest.approx(pg, rel=1e-9, abs=1e-15)
+            if r.status in ("converged", "step_bound"):
                 assert r.norm_fpr < r.tolerance
+                # the status tells whether the projected gradient met eps, not only the bound
+                assert r.status == ("converged" if pg <= eps else "step_bound"), (lo, hi, pg, eps)
             bounds.append(r.tolerance)
+            statuses.append(r.status)
         assert bounds[0] > bounds[2] and bounds[1] > bounds[0]
-        assert plain.solve(p, z).tolerance == plain.tolerance
+        at_floor.append(statuses[1])
+        fixed = plain.solve(p, z)
+        assert fixed.tolerance == plain.tolerance and fixed.status != "step_bound"
+    # a floor above eps gamma_0 lets a solve stop with its projected gradient above eps
+    assert "step_bound" in at_floor
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -661,8 +671,11 @@ def test_the_gradient_rule_changes_only_the_bound(backend):
     fixed = compiled_solver(tolerance=3e-6, gradient_tolerance=None, backend=backend).solve(p, z0)
     ruled = compiled_solver(tolerance=3e-6, gradient_tolerance=1e-3, max_tolerance=3e-6, backend=backend).solve(p, z0)
     assert ruled.tolerance == fixed.tolerance == 3e-6
-    assert (ruled.status, ruled.iterations, ruled.cost) == (fixed.status, fixed.iterations, fixed.cost)
+    assert (ruled.iterations, ruled.cost) == (fixed.iterations, fixed.cost)
     np.testing.assert_array_equal(ruled.z, fixed.z)
+    # only the status may differ: the fixed rule does not ask for eps on the gradient
+    assert fixed.status == "converged" and ruled.projected_gradient == fixed.projected_gradient
+    assert ruled.status == ("converged" if ruled.projected_gradient <= 1e-3 else "step_bound")
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -683,7 +696,7 @@ def test_max_duration_caps_a_cold_start(backend):
     p = realistic_params()
     s = compiled_solver(tolerance=1e-5, max_iterations=10_000, max_duration_ms=0.05, backend=backend)
     r = s.solve(p, np.full(NZ, 0.5))
-    assert r.status in ("max_duration", "converged")
+    assert r.status in ("max_duration", "converged", "step_bound")
     assert np.all(np.isfinite(r.z)) and np.all(r.z >= 0) and np.all(r.z <= 1)
     assert math.isfinite(r.cost)
     assert_cost_equal(s.cost(r.z, p), r.cost)
@@ -697,7 +710,7 @@ def test_a_generous_duration_cap_changes_nothing(backend):
     z0 = warm_start(p)
     free = compiled_solver(backend=backend).solve(p, z0)
     capped = compiled_solver(max_duration_ms=1e7, backend=backend).solve(p, z0)
-    assert capped.status == free.status == "converged"
+    assert capped.status == free.status and free.status in ("converged", "step_bound")
     assert capped.iterations == free.iterations
     np.testing.assert_array_equal(capped.z, free.z)
 
@@ -737,7 +750,10 @@ def test_panoc_solver_round_trip(backend):
     assert solver.name == ("panoc" if backend == "native" else "panoc-casadi")
     nu_warm = np.tile(p[LAY["nu_prev"]], (N, 1))
     out = solver.solve(p, nu_warm)
-    assert out.converged and out.finite
+    assert out.finite and out.status in ("converged", "step_bound")
+    eps = solver.settings.gradient_tolerance
+    assert out.converged == (out.projected_gradient <= eps)  # the status says whether eps held
+    assert solver.settings.tolerance <= out.tolerance <= solver.settings.max_tolerance
     assert out.nu.shape == (N, NU)
     assert np.all(out.nu >= NU_MIN - 1e-12) and np.all(out.nu <= NU_MAX + 1e-12)
     assert out.cost == pytest.approx(solver.cost(p, out.nu), rel=1e-9)

@@ -66,6 +66,11 @@ class SolveResult:
         """The bound on gamma * ||fpr|| this solve stopped on: ``Solver.tolerance``, or with a
         ``gradient_tolerance`` eps, eps * 0.95 / L_0 clamped to [tolerance, max(tolerance,
         max_tolerance)] (L_0: OpEn's initial Lipschitz estimate at the warm start)."""
+    @property
+    def projected_gradient(self) -> float:
+        """||z - clip(z - grad J(z), 0, 1)|| at ``z``, the measure ``gradient_tolerance`` is
+        about; NaN when the solver failed. Above eps on a solve that met its step bound, the
+        status is ``step_bound``, not ``converged``."""
 
 @final
 class Solver:

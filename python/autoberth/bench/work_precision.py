@@ -142,7 +142,8 @@ def run(files: list[str], out: Path, log=print) -> dict:
                "gap_p50": float(np.median(gap[ok])), "gap_p99": float(np.percentile(gap[ok], 99)),
                "gap_max": float(np.max(gap[ok])), "within_1pct": float(np.mean(gap[ok] <= 0.01)),
                "median_iterations": float(np.median(r["iterations"])),
-               "not_converged": int(sum(s != "converged" for s in r["status"]))}
+               "step_bound": int(sum(s == "step_bound" for s in r["status"])),
+               "not_converged": int(sum(s not in ("converged", "step_bound") for s in r["status"]))}
         rows.append(row)
         log(f"{family} {label}: median {row['median_ms']:.3f} ms p95 {row['p95_ms']:.3f}, gap p50 "
             f"{row['gap_p50']:.2e} p99 {row['gap_p99']:.2e} max {row['gap_max']:.2e}")

@@ -251,11 +251,14 @@ def plot_run(run: RunResult, metrics: dict | None = None, clearances=None) -> Fi
         ts = t[: solve_ms.size] if len(t) >= solve_ms.size else np.arange(solve_ms.size) * run.dt
         ax_ms.plot(ts, solve_ms, color="k", lw=0.8, label="solve time")
         status = list(run.solver_status)[: solve_ms.size]
-        bad = np.array([s != Status.CONVERGED for s in status]
-                       + [False] * (solve_ms.size - len(status)))
-        if bad.any():
-            ax_ms.plot(ts[bad], solve_ms[bad], "x", color="crimson", ms=5,
-                       label=f"not converged ({int(bad.sum())})")
+        status += [Status.CONVERGED] * (solve_ms.size - len(status))
+        for label, which, mark, color in (
+                ("stopped on its step bound", {Status.STEP_BOUND}, ".", "darkorange"),
+                ("capped or failed", set(Status) - {Status.CONVERGED, Status.STEP_BOUND}, "x", "crimson")):
+            bad = np.array([s in which for s in status])
+            if bad.any():
+                ax_ms.plot(ts[bad], solve_ms[bad], mark, color=color, ms=5,
+                           label=f"{label} ({int(bad.sum())})")
         ax_ms.legend(loc="best", fontsize=7)
     else:
         ax_ms.text(0.5, 0.5, "no MPC steps", transform=ax_ms.transAxes, ha="center",

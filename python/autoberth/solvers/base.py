@@ -13,6 +13,12 @@ class Status(StrEnum):
     from it at code generation). A ``str``: ``Status.CONVERGED == "converged"``."""
 
     CONVERGED = "converged"  # a usable optimum within the solver's tolerance
+    #: PANOC's gradient rule stopped on its step bound (gamma * ||fpr|| below
+    #: ``SolveResult.tolerance``) with a projected gradient above its eps: the clamp on the
+    #: bound, or a step size that shrank during the solve, let it stop before eps held. A usable
+    #: plan, but not an eps-optimum, so the loop judges it against its warm start as it does a
+    #: capped one.
+    STEP_BOUND = "step_bound"
     MAX_ITERATIONS = "max_iterations"  # the iteration cap: the best iterate is returned
     MAX_DURATION = "max_duration"  # the wall-clock cap (real-time mode only)
     NOT_FINITE = "not_finite"  # a cost or gradient evaluation was not finite
@@ -69,6 +75,10 @@ class SolveOutcome:
     solve_ms: float  # wall time inside the solver
     cpu_ms: float | None = None  # process CPU time of the solve, where measured
     detail: str = ""  # what went wrong, for Status.ERROR
+    #: PANOC only: the bound on gamma * ||fpr|| the solve stopped on, and the projected
+    #: gradient ||z - clip(z - grad J, 0, 1)|| at its plan, in the scaled z (None elsewhere)
+    tolerance: float | None = None
+    projected_gradient: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "status", Status(self.status))

@@ -64,17 +64,27 @@ class PanocSettings:
     By default PANOC stops on its tolerance or on ``max_iterations``, never on the clock, so a
     run depends only on its inputs. :meth:`realtime` adds the wall-clock cap for use on a boat.
 
-    The stopping test is OpEn's: gamma * ||fpr|| below a tolerance, where gamma = 0.95 / L is
-    the step size and fpr = (z - proj(z - gamma grad J)) / gamma the fixed-point residual, about
+    The stopping test is OpEn's: gamma * ||fpr|| below a bound, where gamma = 0.95 / L is the
+    step size and fpr = (z - proj(z - gamma grad J)) / gamma the fixed-point residual, about
     the projected gradient. A fixed bound on gamma * ||fpr|| lets a stiff step (large L: the
     hull close to a pier) stop with a gradient left that is L times the bound, and that is
     where the plans fell short of the optimum. With ``gradient_tolerance`` eps, each solve's
     bound is eps * gamma_0 (gamma_0 = 0.95 / L_0, OpEn's first step size, from the same
     finite-difference estimate at the warm start), clamped to [``tolerance``,
-    max(``tolerance``, ``max_tolerance``)]: a bound of about eps on the projected gradient on
-    every step. The solve's bound is ``SolveResult.tolerance``. None:
-    the fixed bound ``tolerance`` (OpEn's own rule). See the README's lever table for the
-    measurements behind the defaults.
+    max(``tolerance``, ``max_tolerance``)]. What that does:
+
+    - where the clamp does not bind and gamma stays gamma_0, it bounds the projected gradient
+      by about eps;
+    - where the floor ``tolerance`` binds (a stiff step) or gamma shrinks during the solve,
+      only by ``tolerance`` / gamma, which is more than eps: such a solve ends with status
+      ``step_bound``, not ``converged``, when its projected gradient is above eps, and the
+      controller then judges its plan against the warm start as it does a capped one;
+    - where the ceiling ``max_tolerance`` binds (a soft step), by less than eps.
+
+    Each solve reports its bound and its projected gradient (``SolveOutcome.tolerance``,
+    ``SolveOutcome.projected_gradient``). None: the fixed bound ``tolerance`` (OpEn's own
+    rule), and every solve that meets it is ``converged``. See the README's lever table and
+    docs/results.md (work-precision) for the measurements behind the defaults.
     """
 
     tolerance: float = 2e-6
@@ -171,7 +181,8 @@ class PanocSolver:
             r = self._solver.solve_plan(p, np.ascontiguousarray(nu_warm.ravel()))
         cpu = (time.process_time() - c0) * 1000.0
         return SolveOutcome(nu=r.nu.reshape(-1, NU), cost=float(r.cost), status=r.status,
-                            iterations=int(r.iterations), solve_ms=float(r.solve_time_ms), cpu_ms=cpu)
+                            iterations=int(r.iterations), solve_ms=float(r.solve_time_ms), cpu_ms=cpu,
+                            tolerance=float(r.tolerance), projected_gradient=float(r.projected_gradient))
 
     def time_evaluations(self, nu: np.ndarray, p: np.ndarray, repeats: int = 1000) -> tuple[float, float]:
         """Mean microseconds of one cost and one gradient evaluation at the plan ``nu``."""

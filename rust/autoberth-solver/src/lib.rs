@@ -257,6 +257,9 @@ pub struct SolveResult {
     norm_fpr: f64,
     /// The bound on gamma * ||fpr|| this solve stopped on (`Solver::step_tolerance`).
     tolerance: f64,
+    /// ||z - clamp(z - grad J(z), 0, 1)|| at the returned z: the projected gradient, the
+    /// measure the gradient rule's eps is about (NaN when it could not be evaluated).
+    projected_gradient: f64,
 }
 
 #[pymethods]
@@ -537,15 +540,23 @@ impl Solver {
                     opt = opt.with_max_duration(d);
                 }
                 let r = opt.solve(&mut z);
-                (r, z, t0.elapsed(), tolerance)
+                let elapsed = t0.elapsed();
+                let pg = if r.is_ok() { projected_gradient(backend, &memo, &z, p_ref) } else { f64::NAN };
+                (r, z, elapsed, tolerance, pg)
             })
         })?;
-        let (r, z, elapsed, tolerance) = outcome;
+        let (r, z, elapsed, tolerance, pg) = outcome;
+        let eps = self.gradient_tolerance;
         let ms = elapsed.as_secs_f64() * 1000.0;
         let result = match r {
             Ok(st) => {
                 let status = match st.exit_status() {
-                    ExitStatus::Converged => native::STATUS_CONVERGED,
+                    // the step bound held, but where it was clamped, or the step size shrank
+                    // during the solve, that does not make the projected gradient below eps
+                    ExitStatus::Converged => match eps {
+                        Some(eps) if !(pg <= eps) => native::STATUS_STEP_BOUND,
+                        _ => native::STATUS_CONVERGED,
+                    },
                     ExitStatus::NotConvergedIterations => native::STATUS_MAX_ITERATIONS,
                     ExitStatus::NotConvergedOutOfTime => native::STATUS_MAX_DURATION,
                 };
@@ -558,6 +569,7 @@ impl Solver {
                     solve_time_ms: ms,
                     norm_fpr: st.norm_fpr(),
                     tolerance,
+                    projected_gradient: pg,
                 }
             }
             Err(e) => {
@@ -574,6 +586,7 @@ impl Solver {
                     solve_time_ms: ms,
                     norm_fpr: f64::NAN,
                     tolerance,
+                    projected_gradient: f64::NAN,
                 }
             }
         };
@@ -585,12 +598,14 @@ impl Solver {
 ///
 /// `rule` = (tolerance, gradient_tolerance, max_tolerance). Without a gradient tolerance it is
 /// `tolerance`. With one, eps, it is eps * gamma_0 clamped to [tolerance, max(tolerance,
-/// max_tolerance)], where
-/// gamma_0 = 0.95 / L_0 is the step size OpEn starts from and L_0 its finite-difference
-/// Lipschitz estimate at u, computed the same way. Since gamma * ||fpr|| is about
-/// gamma * ||projected gradient||, the test then bounds the projected gradient by eps on every
-/// step, soft or stiff, instead of bounding a step whose length scales with 1 / L. The two
-/// gradients are kept in the memo, so OpEn's `init` does not evaluate them again.
+/// max_tolerance)], where gamma_0 = 0.95 / L_0 is the step size OpEn starts from and L_0 its
+/// finite-difference Lipschitz estimate at u, computed the same way. gamma * ||fpr|| is about
+/// gamma * ||projected gradient||, so where the clamp does not bind and the step size stays
+/// gamma_0 the test bounds the projected gradient by eps. Where the floor `tolerance` binds
+/// (a stiff step, the hull close to a pier) or gamma shrinks during the solve, it bounds it
+/// only by `tolerance` / gamma > eps; where the ceiling binds (a soft step) by less than eps.
+/// The solve's status says which: `step_bound` when the returned projected gradient is above
+/// eps. The two gradients are kept in the memo, so OpEn's `init` does not evaluate them again.
 fn step_tolerance(rule: (f64, Option<f64>, f64), backend: Backend, memo: &RefCell<Memo>, u: &[f64], p: &[f64]) -> f64 {
     let (tolerance, gradient_tolerance, max_tolerance) = rule;
     let Some(eps) = gradient_tolerance else { return tolerance };
@@ -609,6 +624,19 @@ fn step_tolerance(rule: (f64, Option<f64>, f64), backend: Backend, memo: &RefCel
     }
     let l0 = norm2(g1.iter().zip(&g0).map(|(a, b)| a - b)) / norm2(h.iter().copied());
     (eps * 0.95 / l0.max(1e-10)).clamp(tolerance, max_tolerance.max(tolerance))
+}
+
+/// ||z - clamp(z - grad J(z), 0, 1)||, the projected gradient at z (NaN if not evaluable).
+fn projected_gradient(backend: Backend, memo: &RefCell<Memo>, z: &[f64], p: &[f64]) -> f64 {
+    let mut g = vec![0.0; NZ];
+    let ok = match backend {
+        Backend::Native => memo.borrow_mut().evaluate(z, p).map(|s| g.copy_from_slice(&s.g)).is_some(),
+        Backend::Casadi => backend.grad(z, p, &mut g).is_ok(),
+    };
+    if !ok {
+        return f64::NAN;
+    }
+    norm2(z.iter().zip(&g).map(|(zi, gi)| zi - (zi - gi).clamp(0.0, 1.0)))
 }
 
 /// nu = nu_min + (nu_max - nu_min) z, component by component.
