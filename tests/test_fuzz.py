@@ -664,8 +664,13 @@ def test_a_dead_solver_brings_the_boat_to_rest(small):
 
 
 class CostRaises(Troubled):
+    """The judge fails on the injected steps (plans of other steps may be judged too: a solve
+    that ends step_bound is)."""
+
     def cost(self, p, nu):
-        raise RuntimeError("injected judge failure")
+        if self.k - 1 in self.steps:
+            raise RuntimeError("injected judge failure")
+        return self.inner.cost(p, nu)
 
 
 def test_a_failing_cost_evaluation_is_a_failed_step_not_a_crash(small):

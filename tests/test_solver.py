@@ -631,7 +631,8 @@ def initial_lipschitz(s, p, z):
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_gradient_tolerance_sets_each_solves_bound(backend):
     """With a gradient tolerance eps, a solve stops on gamma ||fpr|| < eps 0.95 / L_0, clamped to
-    [tolerance, max_tolerance]; without one, on the fixed tolerance."""
+    [tolerance, max_tolerance]; without one, on the fixed tolerance. (No restarts here: each
+    would set its own bound.)"""
     rng = np.random.default_rng(7)
     plain = compiled_solver(gradient_tolerance=None, backend=backend)
     problems = [(realistic_params(), warm_start(realistic_params()))]
@@ -642,7 +643,8 @@ def test_gradient_tolerance_sets_each_solves_bound(backend):
         eps = 1e-5 * l0 / 0.95  # the unclamped bound is then 1e-5
         bounds, statuses = [], []
         for lo, hi in [(1e-7, 1e-4), (2e-5, 1e-4), (1e-7, 1e-6)]:  # unclamped, the floor, the ceiling
-            s = compiled_solver(tolerance=lo, gradient_tolerance=eps, max_tolerance=hi, backend=backend)
+            s = compiled_solver(tolerance=lo, gradient_tolerance=eps, max_tolerance=hi, max_restarts=0,
+                                backend=backend)
             r = s.solve(p, z)
             assert r.tolerance == pytest.approx(min(max(1e-5, lo), hi), rel=1e-9), (lo, hi)
             pg = np.linalg.norm(r.z - np.clip(r.z - s.gradient(r.z, p), 0.0, 1.0))
@@ -662,6 +664,34 @@ def test_gradient_tolerance_sets_each_solves_bound(backend):
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
+def test_a_solve_that_stops_above_eps_goes_on_from_its_plan(backend):
+    """A solve that meets its bound with the projected gradient above eps restarts from its plan
+    (a fresh bound there), up to max_restarts times: the first solve of the restarted one is the
+    unrestarted solve, bit for bit, and what follows only lowers the cost and the gradient."""
+    rng = np.random.default_rng(11)
+    problems = [(realistic_params(), warm_start(realistic_params()))]
+    problems += [(random_params(rng), rng.uniform(0, 1, NZ)) for _ in range(4)]
+    once = compiled_solver(max_restarts=0, backend=backend)
+    eps = once.gradient_tolerance
+    restarted = 0
+    for p, z in problems:
+        a = once.solve(p, z)
+        if a.status != "step_bound":
+            continue
+        restarted += 1
+        by_hand = once.solve(p, np.array(a.z))  # one restart, as the solver does it
+        b = compiled_solver(max_restarts=1, backend=backend).solve(p, z)
+        assert b.iterations == a.iterations + by_hand.iterations
+        assert (b.status, b.cost, b.projected_gradient) == (by_hand.status, by_hand.cost, by_hand.projected_gradient)
+        np.testing.assert_array_equal(b.z, by_hand.z)
+        c = compiled_solver(max_restarts=20, backend=backend).solve(p, z)
+        assert c.cost <= a.cost and c.projected_gradient < a.projected_gradient
+        assert c.status in ("converged", "step_bound", "max_iterations")
+        assert (c.status == "converged") == (c.projected_gradient <= eps)
+    assert restarted >= 1  # the problems include solves that stop above eps
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
 def test_the_gradient_rule_changes_only_the_bound(backend):
     """Its two gradients are evaluated before the solve and kept for OpEn's own estimate: with
     the bound clamped to the fixed tolerance, the iterates are those of the fixed rule, bit for
@@ -669,7 +699,8 @@ def test_the_gradient_rule_changes_only_the_bound(backend):
     p = realistic_params()
     z0 = warm_start(p)
     fixed = compiled_solver(tolerance=3e-6, gradient_tolerance=None, backend=backend).solve(p, z0)
-    ruled = compiled_solver(tolerance=3e-6, gradient_tolerance=1e-3, max_tolerance=3e-6, backend=backend).solve(p, z0)
+    ruled = compiled_solver(tolerance=3e-6, gradient_tolerance=1e-3, max_tolerance=3e-6, max_restarts=0,
+                            backend=backend).solve(p, z0)
     assert ruled.tolerance == fixed.tolerance == 3e-6
     assert (ruled.iterations, ruled.cost) == (fixed.iterations, fixed.cost)
     np.testing.assert_array_equal(ruled.z, fixed.z)

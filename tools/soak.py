@@ -52,7 +52,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
 SHIPPED = ("small", "narrow-passage", "sharp-turn", "reverse-berth", "krossholmen")
 
-STATUSES = frozenset({"converged", "max_iterations", "max_duration", "not_finite", "cost_error"})
+STATUSES = frozenset({"converged", "step_bound", "max_iterations", "max_duration", "not_finite",
+                      "cost_error"})
 CAP_MS = 4.5  # PanocSolver's default time cap
 MAX_ITERATIONS = 1000  # PanocSolver's default iteration cap
 # The cap is checked between PANOC iterations, so a call may overrun it by one iteration (a line

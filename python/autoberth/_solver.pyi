@@ -54,7 +54,8 @@ class SolveResult:
     def status(self) -> str:
         """A value of ``autoberth.solvers.Status`` (the strings are emitted from it)."""
     @property
-    def iterations(self) -> int: ...
+    def iterations(self) -> int:
+        """PANOC iterations, over all the solve's restarts."""
     @property
     def solve_time_ms(self) -> float:
         """Wall time inside the solver, milliseconds."""
@@ -63,14 +64,14 @@ class SolveResult:
         """Norm of the fixed-point residual (scaled); NaN when the solver failed."""
     @property
     def tolerance(self) -> float:
-        """The bound on gamma * ||fpr|| this solve stopped on: ``Solver.tolerance``, or with a
+        """The bound on gamma * ||fpr|| this solve (its last restart) stopped on: ``Solver.tolerance``, or with a
         ``gradient_tolerance`` eps, eps * 0.95 / L_0 clamped to [tolerance, max(tolerance,
         max_tolerance)] (L_0: OpEn's initial Lipschitz estimate at the warm start)."""
     @property
     def projected_gradient(self) -> float:
         """||z - clip(z - grad J(z), 0, 1)|| at ``z``, the measure ``gradient_tolerance`` is
-        about; NaN when the solver failed. Above eps on a solve that met its step bound, the
-        status is ``step_bound``, not ``converged``."""
+        about; NaN when the solver failed. Above eps on a solve that met its step bound (after
+        its restarts), the status is ``step_bound``, not ``converged``."""
 
 @final
 class Solver:
@@ -78,7 +79,8 @@ class Solver:
 
     Raises ValueError for ``tolerance``, ``gradient_tolerance`` (unless None) or
     ``max_tolerance`` <= 0 or non-finite, ``lbfgs_memory`` outside 1..500,
-    ``max_iterations == 0``, ``max_duration_ms <= 0`` or non-finite, or an unknown backend
+    ``max_iterations == 0``, ``max_duration_ms <= 0`` or non-finite, ``max_restarts`` above
+    100, or an unknown backend
     (negative integers raise OverflowError).
     """
 
@@ -91,6 +93,7 @@ class Solver:
         lbfgs_memory: int,
         max_iterations: int,
         max_duration_ms: float | None,
+        max_restarts: int,
         backend: str,  # "native" or "casadi"; anything else raises ValueError
     ) -> Solver:
         """Every setting is required: the defaults live in ``autoberth.solvers.PanocSettings``
@@ -113,6 +116,8 @@ class Solver:
     def max_iterations(self) -> int: ...
     @property
     def max_duration_ms(self) -> float | None: ...
+    @property
+    def max_restarts(self) -> int: ...
     def solve(self, params: NDArray[np.float64], z0: NDArray[np.float64]) -> SolveResult:
         """Solve from the warm start ``z0`` (clipped into [0, 1]); the GIL is released."""
     def solve_plan(self, params: NDArray[np.float64], nu_warm: NDArray[np.float64]) -> SolveResult:

@@ -13,8 +13,9 @@ wall time (and of its CPU time), and the p50 / p99 of the relative cost gap
 sit at their own tolerances, as in the bench), every plan judged by the one cost function.
 
 Sweeps: PANOC's fixed rule (``gradient_tolerance`` None, the bound ``tolerance``), PANOC's
-gradient rule (``gradient_tolerance`` eps, bound eps * gamma_0 clamped to [2e-6, 1e-5], the
-default 3e-3), and the same rule without its ceiling and floor; IPOPT-MS-JIT's and
+gradient rule (``gradient_tolerance`` eps, bound eps * gamma_0 clamped to [2e-6, 1e-5], with
+its default restarts; eps 3e-2 is the default) and the same without restarts, and the rule
+without its ceiling and floor; IPOPT-MS-JIT's and
 fatrop-JIT's ``tol``; acados-sqp's four KKT tolerances (set at run time, the generated solver
 is the same); acados-rti (one point: one iteration).
 """
@@ -56,9 +57,12 @@ def configurations(sizes):
     for tol in (1e-4, 1e-5, 1e-6, 1e-7, 1e-8):
         out.append(("panoc fixed bound", f"tolerance {tol:g}", tol,
                     panoc(tolerance=tol, gradient_tolerance=None)))
-    for eps in (3e-2, 1e-2, 3e-3, 1e-3, 3e-4):
+    for eps in (1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 3e-4):
         out.append(("panoc gradient rule, clamped [2e-6, 1e-5]", f"eps {eps:g}", eps,
                     panoc(gradient_tolerance=eps)))
+    for eps in (3e-2, 1e-2, 3e-3, 1e-3):
+        out.append(("panoc gradient rule, no restarts", f"eps {eps:g}", eps,
+                    panoc(gradient_tolerance=eps, max_restarts=0)))
     for eps in (1e-2, 3e-3, 1e-3, 3e-4):
         out.append(("panoc gradient rule, clamped [1e-9, 1]", f"eps {eps:g}", eps,
                     panoc(gradient_tolerance=eps, tolerance=1e-9, max_tolerance=1.0)))
@@ -116,7 +120,9 @@ def _pass(solver, problems, judge) -> dict:
     return {"wall_ms": wall, "cpu_ms": cpu, "cost": cost, "iterations": its, "status": status}
 
 
-def run(files: list[str], out: Path, log=print) -> dict:
+def run(files: list[str], out: Path, log=print, only: str | None = None) -> dict:
+    """Every configuration (or those whose family contains ``only``) on the problems of
+    ``files``; writes work-precision.json, .csv and the two plots into ``out``."""
     from ..ocp import Formulation
     from ..solvers import casadi_nlp
     from ..solvers.panoc import compiled_sizes
@@ -130,7 +136,10 @@ def run(files: list[str], out: Path, log=print) -> dict:
     jref = np.asarray(ref["cost"])
     big = np.isfinite(jref) & (np.abs(jref) >= MIN_COST)
     rows = []
-    for family, label, value, factory in configurations(sizes):
+    chosen = [c for c in configurations(sizes) if only is None or only in c[0]]
+    if not chosen:
+        raise ValueError(f"no configuration family contains {only!r}")
+    for family, label, value, factory in chosen:
         r = _pass(factory(), problems, judge)
         j = np.asarray(r["cost"])
         gap = (j[big] - jref[big]) / np.abs(jref[big])
@@ -142,6 +151,8 @@ def run(files: list[str], out: Path, log=print) -> dict:
                "gap_p50": float(np.median(gap[ok])), "gap_p99": float(np.percentile(gap[ok], 99)),
                "gap_max": float(np.max(gap[ok])), "within_1pct": float(np.mean(gap[ok] <= 0.01)),
                "median_iterations": float(np.median(r["iterations"])),
+               "p95_iterations": float(np.percentile(r["iterations"], 95)),
+               "p99_iterations": float(np.percentile(r["iterations"], 99)),
                "step_bound": int(sum(s == "step_bound" for s in r["status"])),
                "not_converged": int(sum(s not in ("converged", "step_bound") for s in r["status"]))}
         rows.append(row)
@@ -188,8 +199,14 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenarios", nargs="+")
     ap.add_argument("--out", default="work-precision")
+    ap.add_argument("--only", help="run only the families whose name contains this (e.g. panoc)")
     args = ap.parse_args(argv)
-    run(args.scenarios, Path(args.out), log=lambda m: print(m, file=sys.stderr, flush=True))
+    try:
+        run(args.scenarios, Path(args.out), log=lambda m: print(m, file=sys.stderr, flush=True),
+            only=args.only)
+    except ValueError as exc:
+        print(f"work_precision: {exc}", file=sys.stderr)
+        return 2
     return 0
 
 

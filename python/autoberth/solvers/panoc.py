@@ -75,11 +75,18 @@ class PanocSettings:
 
     - where the clamp does not bind and gamma stays gamma_0, it bounds the projected gradient
       by about eps;
-    - where the floor ``tolerance`` binds (a stiff step) or gamma shrinks during the solve,
-      only by ``tolerance`` / gamma, which is more than eps: such a solve ends with status
-      ``step_bound``, not ``converged``, when its projected gradient is above eps, and the
-      controller then judges its plan against the warm start as it does a capped one;
+    - where the floor ``tolerance`` binds (a stiff step) or gamma shrinks during the solve
+      (OpEn raises its estimate of L as it goes: half the solves of a loop), only by
+      ``tolerance`` / gamma, which is more than eps;
     - where the ceiling ``max_tolerance`` binds (a soft step), by less than eps.
+
+    So the projected gradient is checked when the bound is met: above eps, the solve goes on
+    from its plan with a bound from a fresh gamma_0 there, up to ``max_restarts`` times within
+    the same iteration and time caps. A solve that still ends above eps has status
+    ``step_bound``, not ``converged``, and the controller judges its plan against the warm
+    start as it does a capped one. At the default eps 3e-2, eps * gamma_0 is above the ceiling
+    on every solve measured, so the bound is in effect a fixed 1e-5 and eps decides the restart
+    and the status.
 
     Each solve reports its bound and its projected gradient (``SolveOutcome.tolerance``,
     ``SolveOutcome.projected_gradient``). None: the fixed bound ``tolerance`` (OpEn's own
@@ -88,11 +95,14 @@ class PanocSettings:
     """
 
     tolerance: float = 2e-6
-    gradient_tolerance: float | None = 3e-3
+    gradient_tolerance: float | None = 3e-2
     max_tolerance: float = 1e-5
     lbfgs_memory: int = 20
-    max_iterations: int = 1000
+    max_iterations: int = 1000  # over all of a solve's restarts
     max_duration_ms: float | None = None  # wall-clock cap; None = reproducible
+    #: under the gradient rule, how many times a solve that met its bound with the projected
+    #: gradient above eps goes on from its plan with a fresh bound (0: it ends ``step_bound``)
+    max_restarts: int = 1
 
     #: ms, the wall-clock cap of real-time mode: it bounds the tail (the final approach
     #: alongside the pier) and returns the best iterate; the controller keeps its warm start if
@@ -108,7 +118,8 @@ class PanocSettings:
         """Keyword arguments of ``autoberth._solver.Solver``."""
         return {"tolerance": self.tolerance, "gradient_tolerance": self.gradient_tolerance,
                 "max_tolerance": self.max_tolerance, "lbfgs_memory": self.lbfgs_memory,
-                "max_iterations": self.max_iterations, "max_duration_ms": self.max_duration_ms}
+                "max_iterations": self.max_iterations, "max_duration_ms": self.max_duration_ms,
+                "max_restarts": self.max_restarts}
 
 
 class PanocSolver:

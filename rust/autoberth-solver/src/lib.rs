@@ -18,7 +18,7 @@ use std::time::{Duration, Instant};
 use numpy::{PyArray1, PyReadonlyArray1};
 use optimization_engine::constraints::Rectangle;
 use optimization_engine::panoc::{PANOCCache, PANOCOptimizer};
-use optimization_engine::core::ExitStatus;
+use optimization_engine::core::{ExitStatus, SolverStatus};
 use optimization_engine::{Problem, SolverError};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -283,6 +283,7 @@ pub struct Solver {
     lbfgs_memory: usize,
     max_iterations: usize,
     max_duration: Option<Duration>,
+    max_restarts: usize,
 }
 
 #[pymethods]
@@ -290,7 +291,7 @@ impl Solver {
     #[new]
     // No defaults here: they are defined once, in `autoberth.solvers.panoc.PanocSettings`.
     #[pyo3(signature = (*, tolerance, gradient_tolerance, max_tolerance, lbfgs_memory, max_iterations,
-                        max_duration_ms, backend))]
+                        max_duration_ms, max_restarts, backend))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         tolerance: f64,
@@ -299,6 +300,7 @@ impl Solver {
         lbfgs_memory: usize,
         max_iterations: usize,
         max_duration_ms: Option<f64>,
+        max_restarts: usize,
         backend: &str,
     ) -> PyResult<Self> {
         let backend = Backend::parse(backend)?;
@@ -327,6 +329,11 @@ impl Solver {
         if max_iterations == 0 {
             return Err(PyValueError::new_err("max_iterations must be at least 1, got 0"));
         }
+        if max_restarts > 100 {
+            return Err(PyValueError::new_err(format!(
+                "max_restarts must be between 0 and 100, got {max_restarts}"
+            )));
+        }
         let max_duration = match max_duration_ms {
             None => None,
             Some(ms) if ms.is_finite() && ms > 0.0 => Some(Duration::from_secs_f64(ms / 1000.0)),
@@ -352,6 +359,7 @@ impl Solver {
             lbfgs_memory,
             max_iterations,
             max_duration,
+            max_restarts,
         })
     }
 
@@ -396,6 +404,11 @@ impl Solver {
     #[getter]
     fn max_iterations(&self) -> usize {
         self.max_iterations
+    }
+
+    #[getter]
+    fn max_restarts(&self) -> usize {
+        self.max_restarts
     }
 
     #[getter]
@@ -510,42 +523,17 @@ impl Solver {
         }
         let z_start = z.clone();
         let rule = (self.tolerance, self.gradient_tolerance, self.max_tolerance);
-        let max_iter = self.max_iterations;
-        let max_duration = self.max_duration;
+        let caps = Caps { iterations: self.max_iterations, duration: self.max_duration, restarts: self.max_restarts };
         let cache = &mut self.cache;
         let backend = self.backend;
         let p_ref: &[f64] = &p;
         let outcome = py.detach(|| {
             guarded("PANOC solve", move || {
                 let _g = if backend == Backend::Casadi { Some(lock()) } else { None };
-                let lo = vec![0.0; NZ];
-                let hi = vec![1.0; NZ];
-                let bounds = Rectangle::new(Some(&lo), Some(&hi));
-                let memo = RefCell::new(Memo::new());
-                let f = |u: &[f64], c: &mut f64| match backend {
-                    Backend::Native => memo.borrow_mut().cost(u, p_ref, c),
-                    Backend::Casadi => backend.cost(u, p_ref, c),
-                };
-                let df = |u: &[f64], g: &mut [f64]| match backend {
-                    Backend::Native if memo.borrow().gradient(u, g) => Ok(()),
-                    _ => backend.grad(u, p_ref, g),
-                };
-                let t0 = Instant::now();
-                let tolerance = step_tolerance(rule, backend, &memo, &z, p_ref);
-                let problem = Problem::new(&bounds, df, f);
-                let mut opt = PANOCOptimizer::new(problem, cache)
-                    .with_tolerance(tolerance)
-                    .with_max_iter(max_iter);
-                if let Some(d) = max_duration {
-                    opt = opt.with_max_duration(d);
-                }
-                let r = opt.solve(&mut z);
-                let elapsed = t0.elapsed();
-                let pg = if r.is_ok() { projected_gradient(backend, &memo, &z, p_ref) } else { f64::NAN };
-                (r, z, elapsed, tolerance, pg)
+                solve_loop(cache, backend, rule, caps, p_ref, z)
             })
         })?;
-        let (r, z, elapsed, tolerance, pg) = outcome;
+        let Stop { result: r, z, elapsed, tolerance, projected_gradient: pg, iterations } = outcome;
         let eps = self.gradient_tolerance;
         let ms = elapsed.as_secs_f64() * 1000.0;
         let result = match r {
@@ -565,7 +553,7 @@ impl Solver {
                     z: PyArray1::from_vec(py, z).unbind(),
                     cost: st.cost_value(),
                     status: status.to_string(),
-                    iterations: st.iterations(),
+                    iterations,
                     solve_time_ms: ms,
                     norm_fpr: st.norm_fpr(),
                     tolerance,
@@ -591,6 +579,79 @@ impl Solver {
             }
         };
         Ok(result)
+    }
+}
+
+/// A solve's caps: iterations and wall time over all its restarts, and the restarts.
+#[derive(Clone, Copy)]
+struct Caps {
+    iterations: usize,
+    duration: Option<Duration>,
+    restarts: usize,
+}
+
+/// How `solve_loop` ended: OpEn's last result, the plan, and what the caller reports.
+struct Stop {
+    result: Result<SolverStatus<f64>, SolverError>,
+    z: Vec<f64>,
+    elapsed: Duration,
+    tolerance: f64,
+    projected_gradient: f64,
+    iterations: usize,
+}
+
+/// PANOC from z, restarted from its own plan while, under the gradient rule, a solve meets its
+/// step bound with the projected gradient still above eps (the step size shrank during the
+/// solve, so the bound set from gamma_0 let it stop early). Each restart sets its bound from
+/// a fresh gamma_0 at the plan it starts from; iterations and wall time are capped over all of
+/// them. A restart that fails returns the plan before it.
+fn solve_loop(cache: &mut PANOCCache<f64>, backend: Backend, rule: (f64, Option<f64>, f64), caps: Caps,
+              p: &[f64], mut z: Vec<f64>) -> Stop {
+    let lo = vec![0.0; NZ];
+    let hi = vec![1.0; NZ];
+    let bounds = Rectangle::new(Some(&lo), Some(&hi));
+    let memo = RefCell::new(Memo::new());
+    let f = |u: &[f64], c: &mut f64| match backend {
+        Backend::Native => memo.borrow_mut().cost(u, p, c),
+        Backend::Casadi => backend.cost(u, p, c),
+    };
+    let df = |u: &[f64], g: &mut [f64]| match backend {
+        Backend::Native if memo.borrow().gradient(u, g) => Ok(()),
+        _ => backend.grad(u, p, g),
+    };
+    let t0 = Instant::now();
+    let (mut iterations, mut restarts) = (0, 0);
+    let mut last: Option<Stop> = None;
+    loop {
+        let tolerance = step_tolerance(rule, backend, &memo, &z, p);
+        let mut opt = PANOCOptimizer::new(Problem::new(&bounds, &df, &f), &mut *cache)
+            .with_tolerance(tolerance)
+            .with_max_iter(caps.iterations - iterations);
+        if let Some(d) = caps.duration {
+            opt = opt.with_max_duration(d.saturating_sub(t0.elapsed()));
+        }
+        let before = z.clone();
+        let result = opt.solve(&mut z);
+        let st = match (result, last.take()) {
+            (Ok(st), _) => st,
+            (Err(_), Some(prev)) => return Stop { z: before, elapsed: t0.elapsed(), ..prev },
+            (Err(e), None) => {
+                return Stop { result: Err(e), z, elapsed: t0.elapsed(), tolerance,
+                              projected_gradient: f64::NAN, iterations }
+            }
+        };
+        iterations += st.iterations();
+        let pg = projected_gradient(backend, &memo, &z, p);
+        let early = st.exit_status() == ExitStatus::Converged && rule.1.is_some_and(|eps| !(pg <= eps));
+        let room = iterations < caps.iterations && caps.duration.is_none_or(|d| t0.elapsed() < d);
+        let again = early && room && restarts < caps.restarts;
+        let stop = Stop { result: Ok(st), z: Vec::new(), elapsed: t0.elapsed(), tolerance,
+                          projected_gradient: pg, iterations };
+        if !again {
+            return Stop { z, ..stop };
+        }
+        last = Some(stop);
+        restarts += 1;
     }
 }
 
