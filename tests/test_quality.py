@@ -23,12 +23,9 @@ WITHIN = 0.01  # relative cost gap
 SHARE = 0.995  # of the judged problems within WITHIN
 
 #: indices into recorded.npz where PANOC's default plan was more than 1 % above IPOPT's when
-#: the set was recorded (all three stop on the step bound, status ``step_bound``)
-EXCEPTIONS = frozenset({
-    814,  # sharp-turn step 836: 9 iterations, gap 0.53
-    1126,  # canal-facing-out step 492: 55 iterations, gap 0.017
-    1127,  # canal-facing-out step 494: 27 iterations, gap 0.011
-})
+#: the set was recorded: none with one restart (without restarts, at eps 3e-3, there were
+#: three, all step_bound: 814 sharp-turn step 836 gap 0.53; 1126 and 1127 canal-facing-out)
+EXCEPTIONS: frozenset[int] = frozenset()
 
 
 def _solve_all():
@@ -84,7 +81,6 @@ def test_panoc_within_one_percent_of_ipopt_at_1e_8(solved):
 def test_every_solve_reports_its_bound_and_an_honest_status(solved):
     s = PanocSettings()
     lo, hi = s.tolerance, max(s.tolerance, s.max_tolerance)
-    seen = set()
     for out in solved["outcomes"]:
         assert lo <= out.tolerance <= hi
         assert np.isfinite(out.projected_gradient) and out.projected_gradient >= 0.0
@@ -94,6 +90,22 @@ def test_every_solve_reports_its_bound_and_an_honest_status(solved):
             assert out.projected_gradient > s.gradient_tolerance
         else:
             assert out.status.capped, out
-        seen.add(out.status)
-    # both kinds of stop occur on these problems: the status is not a constant
-    assert {Status.CONVERGED, Status.STEP_BOUND} <= seen
+
+
+def test_restarts_turn_early_stops_into_converged_solves(solved):
+    """Without restarts, some of these solves meet their bound with the projected gradient
+    above eps (the step size shrinks during the solve, so the bound set from gamma_0 is loose);
+    the default restart leaves fewer, and no plan is worse for it."""
+    data, j, jref = solved["data"], solved["j"], solved["jref"]
+    judge = Formulation(compiled_sizes()).cost_function
+    once = PanocSolver(compiled_sizes(), max_restarts=0)
+    outs = [once.solve(p, w) for p, w in zip(data["params"], data["warm"])]
+    early = sum(o.status is Status.STEP_BOUND for o in outs)
+    left = sum(o.status is Status.STEP_BOUND for o in solved["outcomes"])
+    n = len(outs)
+    assert left <= 0.6 * early and left <= 0.05 * n, (early, left, n)
+    j_once = np.array([float(judge(o.nu.ravel(), p)) for o, p in zip(outs, data["params"])])
+    big = jref >= MIN_COST
+    worst_once = np.max((j_once[big] - jref[big]) / jref[big])
+    worst = np.max((j[big] - jref[big]) / jref[big])
+    assert worst < WITHIN and worst <= worst_once, (worst, worst_once)
