@@ -85,8 +85,8 @@ class PanocSettings:
     the same iteration and time caps. A solve that still ends above eps has status
     ``step_bound``, not ``converged``, and the controller judges its plan against the warm
     start as it does a capped one. At the default eps 3e-2, eps * gamma_0 is above the ceiling
-    on every solve measured, so the bound is in effect a fixed 1e-5 and eps decides the restart
-    and the status.
+    on nearly every solve measured (the floor binds on the stiffest), so the bound is mostly a
+    fixed 1e-5 and eps decides the restart and the status.
 
     Each solve reports its bound and its projected gradient (``SolveOutcome.tolerance``,
     ``SolveOutcome.projected_gradient``). None: the fixed bound ``tolerance`` (OpEn's own
