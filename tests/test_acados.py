@@ -51,7 +51,8 @@ def test_sqp_and_panoc_reach_the_same_cost(sqp, problems):
     acados' SQP stops at 1e-6 on its KKT residuals and IPOPT at 1e-6 on its scaled KKT error:
     both sit on the same local optimum of the same NLP, so their costs agree to far below any
     gap that matters (measured: ~1e-13 relative; asserted 1e-8). PANOC stops on gamma * ||fpr||
-    <= its per-solve bound (2e-6 .. 1e-5, docs/formulation.md), a first-order test on the scaled
+    <= its per-solve bound (2e-6 .. 1e-5, then its projected-gradient check and one restart,
+    docs/formulation.md), a first-order test on the scaled
     controls: near a minimum the cost's excess is second order in the distance, measured here at
     ~4e-7 relative at most; asserted 1e-4 (the bench's median gap is 5e-7, its p95 2e-5).
     """
@@ -59,7 +60,10 @@ def test_sqp_and_panoc_reach_the_same_cost(sqp, problems):
     panoc, ipopt = make_solver("panoc", SIZES), make_solver("ipopt-ms", SIZES)
     for p, warm in problems:
         a, b, c = sqp.solve(p, warm), panoc.solve(p, warm), ipopt.solve(p, warm)
-        assert a.status is Status.CONVERGED and b.converged and c.converged, (a, b, c)
+        # PANOC's plan may end step_bound (its bound met, the projected gradient above eps
+        # after its restart): a usable plan, judged like the others
+        assert a.status is Status.CONVERGED and c.converged, (a, c)
+        assert b.status in (Status.CONVERGED, Status.STEP_BOUND), b
         ja, jb, jc = (float(form.cost_function(o.nu.ravel(), p)) for o in (a, b, c))
         assert a.cost == pytest.approx(ja, rel=1e-9)  # acados' own objective is the judged cost
         assert ja == pytest.approx(jc, rel=1e-8)

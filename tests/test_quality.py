@@ -22,10 +22,13 @@ DATA = Path(__file__).resolve().parent / "data" / "problems" / "recorded.npz"
 WITHIN = 0.01  # relative cost gap
 SHARE = 0.995  # of the judged problems within WITHIN
 
-#: indices into recorded.npz where PANOC's default plan was more than 1 % above IPOPT's when
-#: the set was recorded: none with one restart (without restarts, at eps 3e-3, there were
-#: three, all step_bound: 814 sharp-turn step 836 gap 0.53; 1126 and 1127 canal-facing-out)
-EXCEPTIONS: frozenset[int] = frozenset()
+#: indices into recorded.npz where PANOC's default plan is more than 1 % above IPOPT's (all
+#: three stop on the step bound, status ``step_bound``; one restart brings each within 1 %)
+EXCEPTIONS = frozenset({
+    814,  # sharp-turn step 836: 9 iterations, gap 0.53
+    1126,  # canal-facing-out step 492: 55 iterations, gap 0.017
+    1127,  # canal-facing-out step 494: 27 iterations, gap 0.011
+})
 
 
 def _solve_all():
@@ -92,20 +95,21 @@ def test_every_solve_reports_its_bound_and_an_honest_status(solved):
             assert out.status.capped, out
 
 
-def test_restarts_turn_early_stops_into_converged_solves(solved):
-    """Without restarts, some of these solves meet their bound with the projected gradient
-    above eps (the step size shrinks during the solve, so the bound set from gamma_0 is loose);
-    the default restart leaves fewer, and no plan is worse for it."""
-    data, j, jref = solved["data"], solved["j"], solved["jref"]
+def test_a_restart_turns_early_stops_into_converged_solves(solved):
+    """At the defaults (no restart) many of these solves meet their bound with the projected
+    gradient above eps (the step size shrinks during the solve, so the bound set from gamma_0
+    is loose). One restart from the plan leaves few, and brings every plan within 1 %,
+    the exceptions included."""
+    data, jref = solved["data"], solved["jref"]
     judge = Formulation(compiled_sizes()).cost_function
-    once = PanocSolver(compiled_sizes(), max_restarts=0)
-    outs = [once.solve(p, w) for p, w in zip(data["params"], data["warm"])]
-    early = sum(o.status is Status.STEP_BOUND for o in outs)
-    left = sum(o.status is Status.STEP_BOUND for o in solved["outcomes"])
+    again = PanocSolver(compiled_sizes(), max_restarts=1)
+    outs = [again.solve(p, w) for p, w in zip(data["params"], data["warm"])]
+    early = sum(o.status is Status.STEP_BOUND for o in solved["outcomes"])
+    left = sum(o.status is Status.STEP_BOUND for o in outs)
     n = len(outs)
-    assert left <= 0.6 * early and left <= 0.05 * n, (early, left, n)
-    j_once = np.array([float(judge(o.nu.ravel(), p)) for o, p in zip(outs, data["params"])])
+    assert early >= 0.25 * n and left <= 0.25 * early, (early, left, n)
+    j = np.array([float(judge(o.nu.ravel(), p)) for o, p in zip(outs, data["params"])])
     big = jref >= MIN_COST
-    worst_once = np.max((j_once[big] - jref[big]) / jref[big])
     worst = np.max((j[big] - jref[big]) / jref[big])
-    assert worst < WITHIN and worst <= worst_once, (worst, worst_once)
+    worst_default = np.max((solved["j"][big] - jref[big]) / jref[big])
+    assert worst < WITHIN < worst_default, (worst, worst_default)

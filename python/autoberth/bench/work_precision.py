@@ -13,9 +13,9 @@ wall time (and of its CPU time), and the p50 / p99 of the relative cost gap
 sit at their own tolerances, as in the bench), every plan judged by the one cost function.
 
 Sweeps: PANOC's fixed rule (``gradient_tolerance`` None, the bound ``tolerance``), PANOC's
-gradient rule (``gradient_tolerance`` eps, bound eps * gamma_0 clamped to [2e-6, 1e-5], with
-its default restarts; eps 3e-2 is the default) and the same without restarts, and the rule
-without its ceiling and floor; IPOPT-MS-JIT's and
+gradient rule (``gradient_tolerance`` eps, bound eps * gamma_0 clamped to [2e-6, 1e-5]; the
+default 3e-3) without restarts (the default) and with one, and the rule without its ceiling
+and floor; IPOPT-MS-JIT's and
 fatrop-JIT's ``tol``; acados-sqp's four KKT tolerances (set at run time, the generated solver
 is the same); acados-rti (one point: one iteration).
 """
@@ -58,10 +58,10 @@ def configurations(sizes):
         out.append(("panoc fixed bound", f"tolerance {tol:g}", tol,
                     panoc(tolerance=tol, gradient_tolerance=None)))
     for eps in (1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 3e-4):
-        out.append(("panoc gradient rule, clamped [2e-6, 1e-5]", f"eps {eps:g}", eps,
-                    panoc(gradient_tolerance=eps)))
+        out.append(("panoc gradient rule, clamped [2e-6, 1e-5], one restart", f"eps {eps:g}", eps,
+                    panoc(gradient_tolerance=eps, max_restarts=1)))
     for eps in (3e-2, 1e-2, 3e-3, 1e-3):
-        out.append(("panoc gradient rule, no restarts", f"eps {eps:g}", eps,
+        out.append(("panoc gradient rule, clamped [2e-6, 1e-5], no restarts", f"eps {eps:g}", eps,
                     panoc(gradient_tolerance=eps, max_restarts=0)))
     for eps in (1e-2, 3e-3, 1e-3, 3e-4):
         out.append(("panoc gradient rule, clamped [1e-9, 1]", f"eps {eps:g}", eps,

@@ -80,13 +80,12 @@ class PanocSettings:
       ``tolerance`` / gamma, which is more than eps;
     - where the ceiling ``max_tolerance`` binds (a soft step), by less than eps.
 
-    So the projected gradient is checked when the bound is met: above eps, the solve goes on
-    from its plan with a bound from a fresh gamma_0 there, up to ``max_restarts`` times within
-    the same iteration and time caps. A solve that still ends above eps has status
-    ``step_bound``, not ``converged``, and the controller judges its plan against the warm
-    start as it does a capped one. At the default eps 3e-2, eps * gamma_0 is above the ceiling
-    on nearly every solve measured (the floor binds on the stiffest), so the bound is mostly a
-    fixed 1e-5 and eps decides the restart and the status.
+    So the projected gradient is checked when the bound is met. A solve above eps has status
+    ``step_bound``, not ``converged`` (half the solves of a closed loop at the defaults), and
+    the controller judges its plan against the warm start as it does a capped one. With
+    ``max_restarts`` > 0 such a solve goes on from its plan with a bound from a fresh gamma_0
+    there, within the same iteration and time caps: that removes the plans far above the
+    optimum on replayed problems, but is off by default (docs/results.md says why).
 
     Each solve reports its bound and its projected gradient (``SolveOutcome.tolerance``,
     ``SolveOutcome.projected_gradient``). None: the fixed bound ``tolerance`` (OpEn's own
@@ -95,14 +94,15 @@ class PanocSettings:
     """
 
     tolerance: float = 2e-6
-    gradient_tolerance: float | None = 3e-2
+    gradient_tolerance: float | None = 3e-3
     max_tolerance: float = 1e-5
     lbfgs_memory: int = 20
     max_iterations: int = 1000  # over all of a solve's restarts
     max_duration_ms: float | None = None  # wall-clock cap; None = reproducible
     #: under the gradient rule, how many times a solve that met its bound with the projected
-    #: gradient above eps goes on from its plan with a fresh bound (0: it ends ``step_bound``)
-    max_restarts: int = 1
+    #: gradient above eps goes on from its plan with a fresh bound (0: it ends ``step_bound``).
+    #: Off by default: see docs/results.md, "An honest stopping rule", for why.
+    max_restarts: int = 0
 
     #: ms, the wall-clock cap of real-time mode: it bounds the tail (the final approach
     #: alongside the pier) and returns the best iterate; the controller keeps its warm start if
