@@ -21,28 +21,6 @@ from pathlib import Path
 import numpy as np
 
 
-def record(files: list[str], every: int) -> dict[str, np.ndarray]:
-    from autoberth.api import simulate
-    from autoberth.scenario import load_scenario
-
-    params, warm, source, step = [], [], [], []
-
-    def keep(f):
-        def on_step(k, eta, res):
-            if k % every == 0:
-                params.append(np.array(res.params, float))
-                warm.append(np.array(res.warm, float))
-                source.append(Path(f).stem)
-                step.append(k)
-        return on_step
-
-    for f in files:
-        simulate(load_scenario(f), on_step=keep(f))
-        print(f"{f}: {sum(s == Path(f).stem for s in source)} problems", file=sys.stderr)
-    return {"params": np.array(params), "warm": np.array(warm), "source": np.array(source),
-            "step": np.array(step, dtype=np.int64)}
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("files", nargs="+", help="scenario files")
@@ -52,7 +30,9 @@ def main(argv=None) -> int:
     if a.every < 1:
         print("record_problems: --every must be at least 1", file=sys.stderr)
         return 2
-    data = record(a.files, a.every)
+    from autoberth.bench.work_precision import record_steps
+
+    data = record_steps(a.files, a.every, log=lambda m: print(m, file=sys.stderr))
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
                             text=True).stdout.strip()
     a.out.parent.mkdir(parents=True, exist_ok=True)

@@ -52,8 +52,10 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
 SHIPPED = ("small", "narrow-passage", "sharp-turn", "reverse-berth", "krossholmen")
 
-STATUSES = frozenset({"converged", "step_bound", "max_iterations", "max_duration", "not_finite",
-                      "cost_error"})
+from autoberth.solvers import Status  # noqa: E402
+
+#: what PANOC may report (the baselines' INFEASIBLE and ERROR it never does)
+STATUSES = frozenset(s.value for s in Status) - {Status.INFEASIBLE.value, Status.ERROR.value}
 CAP_MS = 4.5  # PanocSolver's default time cap
 MAX_ITERATIONS = 1000  # PanocSolver's default iteration cap
 # The cap is checked between PANOC iterations, so a call may overrun it by one iteration (a line

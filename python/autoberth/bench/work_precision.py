@@ -34,15 +34,37 @@ import numpy as np
 MIN_COST = 1e-3
 
 
-def record(files: list[str]) -> list[tuple[np.ndarray, np.ndarray]]:
+def record_steps(files: list[str], every: int = 1, log=None) -> dict[str, np.ndarray]:
+    """Every ``every``-th step of the PANOC-driven loop of each scenario file: its parameters
+    (``params``), the warm start the controller gave the solver (``warm``), the scenario's stem
+    (``source``) and the step (``step``)."""
     from ..api import simulate
     from ..scenario import load_scenario
 
-    problems: list[tuple[np.ndarray, np.ndarray]] = []
+    params, warm, source, step = [], [], [], []
+
+    def keep(stem):
+        def on_step(k, eta, res):
+            if k % every == 0:
+                params.append(np.array(res.params, float))
+                warm.append(np.array(res.warm, float))
+                source.append(stem)
+                step.append(k)
+        return on_step
+
     for f in files:
-        simulate(load_scenario(f), on_step=lambda k, eta, res: problems.append(
-            (np.array(res.params, float), np.array(res.warm, float))))
-    return problems
+        n = len(step)
+        simulate(load_scenario(f), on_step=keep(Path(f).stem))
+        if log is not None:
+            log(f"{f}: {len(step) - n} problems")
+    return {"params": np.array(params), "warm": np.array(warm), "source": np.array(source),
+            "step": np.array(step, dtype=np.int64)}
+
+
+def record(files: list[str]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(params, warm start) of every step of each scenario's PANOC-driven loop."""
+    d = record_steps(files)
+    return list(zip(d["params"], d["warm"]))
 
 
 def configurations(sizes):
